@@ -1,0 +1,40 @@
+# One entry point for set-up, tests and the demo. Every target installs what it needs.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+STAMP := $(VENV)/.installed
+DISTS := shared services/executor services/matcher services/reasoner services/perception
+PYPROJECTS := $(foreach d,$(DISTS),$(d)/pyproject.toml)
+
+.PHONY: install test test-fast lint demo up clean
+
+$(PY):
+	python3 -m venv $(VENV)
+	$(PIP) install -q --upgrade pip "setuptools>=68" wheel
+
+install: $(STAMP)
+
+$(STAMP): $(PY) $(PYPROJECTS) requirements-dev.txt
+	$(PIP) install -q --no-build-isolation $(foreach d,$(DISTS),-e $(d)) -r requirements-dev.txt
+	# rapidocr-onnxruntime's own requirement is opencv-python, which clashes with the
+	# headless build; its real dependencies are listed in services/perception.
+	$(PIP) install -q --no-deps rapidocr-onnxruntime==1.4.4
+	touch $(STAMP)
+
+test: install
+	HF_HUB_OFFLINE=1 $(VENV)/bin/pytest
+
+test-fast: install
+	HF_HUB_OFFLINE=1 $(VENV)/bin/pytest -m "not slow"
+
+lint: install
+	$(VENV)/bin/ruff check .
+
+up: install
+	$(VENV)/bin/iros --config configs/offline.yaml up
+
+demo: install
+	HF_HUB_OFFLINE=1 $(VENV)/bin/iros --config configs/offline.yaml demo
+
+clean:
+	rm -rf $(VENV)

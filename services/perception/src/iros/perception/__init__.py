@@ -1,0 +1,1 @@
+"""IROS-Nav perception service."""

@@ -1,0 +1,1 @@
+"""IROS-Nav common package: messages, codec, keys, config, runtime."""

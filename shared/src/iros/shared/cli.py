@@ -1,0 +1,238 @@
+"""The ``iros`` command: run the stack, one service, or ask the bus what is alive.
+
+Other distributions add subcommands through the ``iros.cli`` entry-point group (a
+function that receives the subparsers) and services through ``iros.services`` (a
+``main(config) -> int``), so the executor image needs no perception code to run `iros`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from iros.shared.config import Config, ConfigError, load_config
+from iros.shared.keys import Keys
+
+ServiceMain = Callable[[Config], int]
+
+
+def service_entry_points() -> dict[str, importlib.metadata.EntryPoint]:
+    return {ep.name: ep for ep in importlib.metadata.entry_points(group="iros.services")}
+
+
+def load_service(name: str) -> ServiceMain:
+    eps = service_entry_points()
+    if name not in eps:
+        installed = ", ".join(sorted(eps)) or "none"
+        raise SystemExit(
+            f"iros: no service {name!r} installed (installed: {installed}); "
+            f"install it with `pip install -e services/{name}`"
+        )
+    return eps[name].load()
+
+
+def _config(args: argparse.Namespace) -> Config:
+    try:
+        return load_config(args.config)
+    except ConfigError as exc:
+        print(f"iros: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+# --------------------------------------------------------------------------- iros service
+
+
+def cmd_service(args: argparse.Namespace) -> int:
+    config = _config(args)
+    main = load_service(args.name)
+    return main(config)
+
+
+# --------------------------------------------------------------------------- iros health
+
+
+def alive_services(config: Config, timeout: float = 1.0) -> list[str]:
+    """Names of the services whose liveliness token is on the bus now."""
+    from iros.shared.runtime import open_session
+
+    keys = Keys(config.robot_id)
+    settings = config.zenoh.model_copy(update={"open_timeout_s": max(timeout, 1.0)})
+    with open_session(settings) as session:
+        replies = session.liveliness().get(keys.health_all, timeout=timeout)
+        names = {keys.service_of_health_key(str(r.ok.key_expr)) for r in replies if r.ok is not None}
+    return sorted(names)
+
+
+def cmd_health(args: argparse.Namespace) -> int:
+    config = _config(args)
+    try:
+        alive = alive_services(config, args.timeout)
+    except ConnectionError as exc:
+        print(f"iros health: {exc}", file=sys.stderr)
+        return 3
+    if args.service:
+        ok = args.service in alive
+        print(f"{args.service}: {'alive' if ok else 'MISSING'}")
+        return 0 if ok else 1
+    for name in alive:
+        print(f"{name}: alive")
+    if not alive:
+        print(f"no service holds a health token under iros/{config.robot_id}/health/")
+    return 0
+
+
+# --------------------------------------------------------------------------- iros up
+
+
+def _pump(prefix: str, stream: Any, out: Any, lock: threading.Lock) -> None:
+    for line in iter(stream.readline, ""):
+        with lock:
+            out.write(f"{prefix} {line}" if line.endswith("\n") else f"{prefix} {line}\n")
+            out.flush()
+    stream.close()
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    config = _config(args)
+    from iros.shared.runtime import open_router
+
+    services = args.services.split(",") if args.services else config.up.services
+    missing = [s for s in services if s not in service_entry_points()]
+    if missing:
+        print(f"iros up: services not installed: {missing}", file=sys.stderr)
+        return 2
+    endpoint = args.listen or config.up.router_listen
+    router = open_router([endpoint])
+    print(f"[router] listening on {endpoint}", flush=True)
+    env = dict(os.environ)
+    env["IROS__ZENOH__CONNECT"] = f"[{endpoint}]"
+    env["IROS__ZENOH__MODE"] = "client"
+    if args.config:
+        env["IROS_CONFIG"] = str(Path(args.config).resolve())
+    lock = threading.Lock()
+    children: dict[str, subprocess.Popen[str]] = {}
+    pumps: list[threading.Thread] = []
+    stop = threading.Event()
+
+    def on_signal(_signum: int, _frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    width = max(len(s) for s in services)
+    for name in services:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "iros.shared.cli", "service", name],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,  # Ctrl-C reaches us only; we stop children in order
+        )
+        children[name] = proc
+        thread = threading.Thread(
+            target=_pump, args=(f"[{name:<{width}}]", proc.stdout, sys.stdout, lock), daemon=True
+        )
+        thread.start()
+        pumps.append(thread)
+    exit_codes: dict[str, int] = {}
+    try:
+        while not stop.is_set():
+            for name, proc in children.items():
+                if name not in exit_codes and proc.poll() is not None:
+                    exit_codes[name] = proc.returncode
+                    print(f"[iros up] {name} exited with {proc.returncode}", flush=True)
+            if len(exit_codes) == len(children):
+                break
+            stop.wait(0.2)
+    finally:
+        for proc in children.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + 5.0
+        for name, proc in children.items():
+            try:
+                proc.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            exit_codes.setdefault(name, proc.returncode)
+        for thread in pumps:
+            thread.join(1.0)
+        router.close()
+    summary = ", ".join(f"{n}={c}" for n, c in exit_codes.items())
+    print(f"[iros up] stopped: {summary}", flush=True)
+    return 0 if all(c == 0 for c in exit_codes.values()) else 1
+
+
+# --------------------------------------------------------------------------- iros config
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    config = _config(args)
+    import yaml
+
+    print(yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False), end="")
+    return 0
+
+
+# --------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="iros", description="IROS navigation stack")
+    parser.add_argument("--config", "-c", help="deployment YAML (default: $IROS_CONFIG or built-in defaults)")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("up", help="start a router and every service as child processes")
+    p.add_argument("--services", help="comma-separated subset (default: up.services)")
+    p.add_argument("--listen", help="router endpoint (default: up.router_listen)")
+    p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("service", help="run one service in the foreground (what a container runs)")
+    p.add_argument("name")
+    p.set_defaults(func=cmd_service)
+
+    p = sub.add_parser("health", help="list services holding a liveliness token")
+    p.add_argument("--service", help="exit 1 unless this service is alive")
+    p.add_argument("--timeout", type=float, default=1.0)
+    p.set_defaults(func=cmd_health)
+
+    p = sub.add_parser("config", help="validate the config and print it with overrides applied")
+    p.set_defaults(func=cmd_config)
+
+    for ep in importlib.metadata.entry_points(group="iros.cli"):
+        ep.load()(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+def service_cli(name: str) -> Callable[[], None]:
+    """Console-script entry for one service: ``iros-matcher [--config F]``."""
+
+    def run() -> None:
+        parser = argparse.ArgumentParser(prog=f"iros-{name}")
+        parser.add_argument("--config", "-c")
+        args = parser.parse_args()
+        sys.exit(load_service(name)(_config(args)))
+
+    return run
+
+
+if __name__ == "__main__":
+    sys.exit(main())
