@@ -176,6 +176,22 @@ class CameraImage(BaseModel):
     data: bytes = Field(min_length=4)
     intrinsics: Intrinsics
     yaw_deg: float = Field(default=0.0, ge=-180.0, le=180.0, description="mount yaw, left > 0")
+    labels: Array | None = Field(
+        default=None,
+        description="simulator ground truth only: HxW uint8 ADE20K ids (iros.shared.ade20k); "
+        "the sim_labels segmentation backend reads it, real cameras never set it",
+    )
+
+    @model_validator(mode="after")
+    def _labels_match(self) -> CameraImage:
+        if self.labels is not None and (
+            self.labels.dtype != "uint8" or tuple(self.labels.shape) != (self.height, self.width)
+        ):
+            raise ValueError(
+                f"labels must be uint8 {self.height}x{self.width}, got "
+                f"{self.labels.dtype} {list(self.labels.shape)}"
+            )
+        return self
 
     @field_validator("data")
     @classmethod

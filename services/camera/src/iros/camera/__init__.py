@@ -1,0 +1,1 @@
+"""IROS-Nav camera source and simulator."""
