@@ -1,0 +1,18 @@
+# The offline defaults (DESIGN.md §4): what a fresh machine runs, no model downloads.
+# Every field is documented in shared/src/iros/shared/config/; override any of them with
+# IROS__SECTION__FIELD=value, e.g. IROS__MATCHER__THRESHOLD=0.5.
+robot_id: robot
+zenoh:
+  mode: client
+  connect: [tcp/127.0.0.1:7447]
+log:
+  format: text
+up:
+  router_listen: tcp/127.0.0.1:7447
+  services: [camera, perception, reasoner, matcher, executor]
+perception:
+  encoder: patch_descriptor   # SigLIP needs weights: see deploy/fetch-models
+  segmentation: sim_labels    # the simulator's ground-truth masks
+  ocr: rapidocr               # ships its ONNX models
+reasoner:
+  backend: rules              # the rule-based reasoner over the same text cues

@@ -1,0 +1,119 @@
+"""Random-weight Gemma3 models of the real architecture, for tests and timing.
+
+Random weights of an architecture cost the same FLOPs as trained ones (DESIGN.md §4), so
+a tiny one exercises every code path of the real loader on a CPU in seconds, and the full
+4B one times decoding on a GPU. The processor is built from Gemma3's real tokenizer
+(``services/reasoner/fetch_tokenizer.sh``), so prompts and action tokens are the real ones.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+TINY_IMAGE_SIZE = 32
+TINY_PATCH_SIZE = 8
+TINY_TOKENS_PER_IMAGE = 4  # (32 / 8)^2 = 16 patches pooled 2x2 -> 4 soft tokens
+
+
+def gemma3_4b_config_kwargs() -> dict[str, Any]:
+    """The architecture of google/gemma-3-4b-it (its config.json), without the weights."""
+    return {
+        "text_config": {
+            "hidden_size": 2560,
+            "intermediate_size": 10240,
+            "num_hidden_layers": 34,
+            "num_attention_heads": 8,
+            "num_key_value_heads": 4,
+            "head_dim": 256,
+            "query_pre_attn_scalar": 256,
+            "sliding_window": 1024,
+            "vocab_size": 262208,
+            "rope_parameters": {
+                "full_attention": {"rope_type": "linear", "factor": 8.0, "rope_theta": 1000000.0},
+                "sliding_attention": {"rope_type": "default", "rope_theta": 10000.0},
+            },
+        },
+        "vision_config": {
+            "hidden_size": 1152,
+            "intermediate_size": 4304,
+            "num_hidden_layers": 27,
+            "num_attention_heads": 16,
+            "image_size": 896,
+            "patch_size": 14,
+            "vision_use_head": False,
+        },
+        "mm_tokens_per_image": 256,
+        "image_token_index": 262144,
+        "boi_token_index": 255999,
+        "eoi_token_index": 256000,
+    }
+
+
+def tiny_gemma3_config(vocab_size: int = 262208, *, layers: int = 2, hidden: int = 32) -> Any:
+    """A Gemma3Config with the real vocabulary and special-token ids but tiny layers."""
+    from transformers import Gemma3Config
+
+    return Gemma3Config(
+        text_config={
+            "vocab_size": vocab_size,
+            "hidden_size": hidden,
+            "intermediate_size": hidden * 2,
+            "num_hidden_layers": layers,
+            "num_attention_heads": 2,
+            "num_key_value_heads": 1,
+            "head_dim": 16,
+            "query_pre_attn_scalar": 16,
+            "sliding_window": 64,
+            "layer_types": ["sliding_attention", "full_attention"][:layers]
+            + ["full_attention"] * max(0, layers - 2),
+            "max_position_embeddings": 4096,
+        },
+        vision_config={
+            "hidden_size": 16,
+            "intermediate_size": 32,
+            "num_hidden_layers": 1,
+            "num_attention_heads": 2,
+            "image_size": TINY_IMAGE_SIZE,
+            "patch_size": TINY_PATCH_SIZE,
+            "vision_use_head": False,
+        },
+        mm_tokens_per_image=TINY_TOKENS_PER_IMAGE,
+        image_token_index=262144,
+        boi_token_index=255999,
+        eoi_token_index=256000,
+    )
+
+
+def gemma3_processor(tokenizer_dir: Path, *, image_size: int, tokens_per_image: int) -> Any:
+    """Gemma3's processor from the real tokenizer files, at the given image resolution."""
+    from transformers import AutoTokenizer, Gemma3ImageProcessor, Gemma3Processor
+
+    tokenizer = AutoTokenizer.from_pretrained(str(tokenizer_dir))
+    image_processor = Gemma3ImageProcessor(size={"height": image_size, "width": image_size})
+    return Gemma3Processor(
+        image_processor=image_processor,
+        tokenizer=tokenizer,
+        chat_template=tokenizer.chat_template,
+        image_seq_length=tokens_per_image,
+    )
+
+
+def save_tiny_gemma3(directory: Path, tokenizer_dir: Path, *, seed: int = 0, layers: int = 2) -> Path:
+    """Build a tiny random Gemma3ForConditionalGeneration + processor and save both."""
+    import torch
+    from transformers import Gemma3ForConditionalGeneration
+
+    processor = gemma3_processor(
+        tokenizer_dir, image_size=TINY_IMAGE_SIZE, tokens_per_image=TINY_TOKENS_PER_IMAGE
+    )
+    torch.manual_seed(seed)
+    model = Gemma3ForConditionalGeneration(tiny_gemma3_config(layers=layers))
+    # Random init puts every logit near zero; scale the tied embeddings so that a random
+    # model has opinions (peaked distributions), as a trained one does.
+    with torch.no_grad():
+        model.get_input_embeddings().weight.mul_(40.0)
+    directory.mkdir(parents=True, exist_ok=True)
+    model.save_pretrained(str(directory))
+    processor.save_pretrained(str(directory))
+    return directory
