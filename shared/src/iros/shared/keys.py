@@ -69,6 +69,10 @@ class Keys:
         return self._k("executor/state")
 
     @property
+    def executor_reset(self) -> str:
+        return self._k("executor/reset")
+
+    @property
     def base_cmd(self) -> str:
         return self._k("base/cmd")
 

@@ -376,6 +376,17 @@ class Decision(Message):
     request_id: str | None = Field(default=None, max_length=64)
     reasoning: str | None = Field(default=None, max_length=16384)
     stats: dict[str, float] = Field(default_factory=dict, description="tokens, ttft_s, …")
+    turnover: bool = Field(
+        default=False,
+        description="System Two is thinking about this scene: the executor stops or creeps "
+        "(executor.turnover_behaviour) until a decision without this flag arrives",
+    )
+    custom_action: str | None = Field(
+        default=None,
+        pattern=r"^[a-z][a-z0-9_]{0,63}$",
+        description="a deployment-defined action registered with the executor (plugins); "
+        "executed instead of `action`, rejected by an executor that does not know it",
+    )
 
 
 # --------------------------------------------------------------------------- executor
@@ -392,6 +403,15 @@ class ExecutorState(Message):
     progress: Unit = 0.0
     estop: bool = False
     reason: str = Field(default="", max_length=512)
+
+
+class OperatorReset(Message):
+    """An operator clears a latched e-stop (``executor/reset``); needed when
+    executor.estop_requires_reset is on, and after an EStop decision."""
+
+    KIND: ClassVar[str] = "operator_reset"
+    stamp: Stamp
+    operator: str = Field(default="operator", min_length=1, max_length=64)
 
 
 MAX_TTL_S = 2.0
@@ -464,6 +484,7 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     ThinkRequest,
     Decision,
     ExecutorState,
+    OperatorReset,
     VelocityCommand,
     RangeReading,
     ErrorReply,

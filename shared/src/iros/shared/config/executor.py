@@ -4,9 +4,62 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from iros.shared.config.base import Seconds, Settings
+
+
+class VpTrackerSettings(Settings):
+    """Vanishing-point candidates from line segments, tracked over front frames."""
+
+    analysis_hz: float = Field(
+        default=5.0, gt=0.0, le=60.0, description="front frames analysed per second (the rest are skipped)"
+    )
+    analysis_width: int = Field(
+        default=320, ge=64, le=4096, description="front image is downscaled to this width before analysis"
+    )
+    detector: Literal["auto", "lsd", "hough"] = Field(
+        default="auto", description="line detector: cv2 LSD if this OpenCV build has it, else HoughLinesP"
+    )
+    min_segment_frac: float = Field(
+        default=0.04, gt=0.0, lt=1.0, description="shortest segment kept, as a fraction of the image width"
+    )
+    max_segments: int = Field(default=80, ge=4, le=1000, description="longest N segments vote")
+    min_oblique_deg: float = Field(
+        default=8.0,
+        ge=0.0,
+        lt=45.0,
+        description="segments within this of horizontal or vertical do not vote (they meet at infinity)",
+    )
+    inlier_deg: float = Field(
+        default=2.0, gt=0.0, le=15.0, description="a segment votes for a point its line passes within this"
+    )
+    min_inliers: int = Field(default=3, ge=2, le=100, description="segments needed for a candidate")
+    min_score_frac: float = Field(
+        default=0.25, gt=0.0, le=10.0, description="candidate's summed inlier length / image width"
+    )
+    max_candidates: int = Field(default=4, ge=1, le=16)
+    max_elevation_deg: float = Field(
+        default=25.0, gt=0.0, le=90.0, description="candidates further above/below the horizon are dropped"
+    )
+    match_deg: float = Field(
+        default=6.0, gt=0.0, le=45.0, description="a candidate continues a track within this bearing"
+    )
+    stable_hits: int = Field(default=3, ge=1, le=100, description="hits before a track is stable")
+    max_misses: int = Field(default=3, ge=0, le=100, description="frames a track survives unseen")
+
+
+class PidSettings(Settings):
+    """PID steering of the optical centre onto the chosen vanishing point (error in radians)."""
+
+    kp: float = Field(default=1.6, ge=0.0, le=50.0)
+    ki: float = Field(default=0.1, ge=0.0, le=50.0)
+    kd: float = Field(default=0.08, ge=0.0, le=50.0)
+    integral_limit: float = Field(default=0.5, gt=0.0, le=10.0, description="anti-windup bound (rad s)")
+    align_tolerance_deg: float = Field(
+        default=3.0, gt=0.0, le=30.0, description="|bearing of the VP| under this counts as aligned"
+    )
+    settle_s: Seconds = Field(default=0.6, description="aligned this long -> the turn succeeded")
 
 
 class ExecutorSettings(Settings):
@@ -15,14 +68,39 @@ class ExecutorSettings(Settings):
     max_speed_mps: float = Field(default=0.5, gt=0.0, le=3.0)
     max_accel_mps2: float = Field(default=0.5, gt=0.0, le=10.0)
     max_turn_rate_rps: float = Field(default=0.8, gt=0.0, le=6.0)
+    max_turn_accel_rps2: float = Field(
+        default=3.0, gt=0.0, le=50.0, description="angular acceleration limit (speeding up only)"
+    )
     stop_distance_m: float = Field(
         default=0.35, gt=0.0, le=5.0, description="ultrasonic range under which the robot e-stops"
+    )
+    estop_clear_margin_m: float = Field(
+        default=0.05, ge=0.0, le=2.0, description="the range must exceed stop_distance_m by this to clear"
+    )
+    slowdown_distance_m: float = Field(
+        default=1.0, ge=0.0, le=10.0, description="speed scales down linearly from here to stop_distance_m"
+    )
+    estop_sensors: list[str] | None = Field(
+        default=None, description="ultrasonic sensor names that can e-stop (None: all of them)"
+    )
+    range_timeout_s: float | None = Field(
+        default=None, gt=0.0, description="no range reading for this long -> stop (None: not required)"
     )
     estop_requires_reset: bool = Field(
         default=False, description="after an e-stop clears, wait for an operator reset"
     )
     deadman_s: Seconds = Field(
         default=1.5, description="no decision or perception heartbeat for this long -> stop"
+    )
+    deadman_inputs: list[Literal["decision", "scene"]] = Field(
+        default_factory=lambda: ["decision", "scene"],
+        min_length=1,
+        description="the inputs the deadman watches",
+    )
+    deadman_mode: Literal["any", "all"] = Field(
+        default="any",
+        description="any: moving needs at least one watched input fresh (stop when all fell silent); "
+        "all: every watched input must be fresh",
     )
     required_services: list[str] = Field(
         default_factory=lambda: ["perception", "matcher"],
@@ -32,3 +110,81 @@ class ExecutorSettings(Settings):
         default="stop", description="what the base does while System Two thinks"
     )
     creep_speed_mps: float = Field(default=0.1, ge=0.0, le=0.5)
+    creep_max_bearing_deg: float = Field(
+        default=10.0, gt=0.0, le=45.0, description="creep only while a stable VP is this close to centre"
+    )
+    forward_speed_mps: float = Field(default=0.4, gt=0.0, le=3.0, description="cruise speed of Forward")
+    forward_blind_speed_mps: float = Field(
+        default=0.15, ge=0.0, le=3.0, description="Forward speed while no stable VP is tracked"
+    )
+    forward_slowdown_deg: float = Field(
+        default=20.0, gt=0.0, le=90.0, description="Forward speed falls to zero at this VP bearing"
+    )
+    turn_rate_rps: float = Field(default=0.6, gt=0.0, le=6.0, description="open-loop rotation rate")
+    capture_rate_frac: float = Field(
+        default=0.5, gt=0.0, le=1.0, description="rotation slows to this share near the target angle"
+    )
+    capture_window_deg: float = Field(
+        default=30.0, gt=0.0, le=90.0, description="start looking for the new VP this far before the target"
+    )
+    turn_overshoot_deg: float = Field(
+        default=30.0, ge=0.0, le=90.0, description="rotate at most this far past the target looking for a VP"
+    )
+    turn_back_deg: float = Field(default=180.0, gt=90.0, le=270.0)
+    turn_back_tolerance_deg: float = Field(default=20.0, gt=0.0, le=60.0, description="TurnBack: 180 ± this")
+    vp_required: bool = Field(
+        default=False,
+        description="a turn only succeeds by VP alignment; otherwise the integrated yaw reaching the "
+        "target angle succeeds when no VP is seen",
+    )
+    after_turn: Literal["hold", "forward"] = Field(
+        default="hold", description="state after a successful CW/CCW/TurnBack"
+    )
+    decision_rate_hz: float = Field(
+        default=10.0, gt=0.0, le=1000.0, description="sustained decisions/s accepted (token bucket)"
+    )
+    decision_burst: int = Field(default=5, ge=1, le=1000, description="token bucket size")
+    disabled_actions: list[str] = Field(
+        default_factory=list, description="action names this platform refuses, e.g. ['turn_back']"
+    )
+    plugins: list[str] = Field(
+        default_factory=list,
+        description="'module:function' paths called with the action registry to add states/actions/checks "
+        "(entry points in group iros.executor.plugins are loaded too)",
+    )
+    driver: Literal["sim", "serial", "ros2"] = Field(
+        default="sim", description="sim: base/cmd on the bus; serial: motor controller; ros2: Twist CDR"
+    )
+    mirror_to_bus: bool = Field(
+        default=True, description="with serial/ros2 drivers, also publish base/cmd as the command record"
+    )
+    serial_url: str = Field(default="/dev/ttyUSB0", description="pyserial port or URL (loop://, rfc2217://)")
+    serial_baud: int = Field(default=115200, gt=0)
+    serial_max_unacked: int = Field(
+        default=10, ge=1, le=1000, description="commands without OK before the driver reports unhealthy"
+    )
+    ros2_key: str = Field(
+        default="cmd_vel",
+        description="Zenoh key of the Twist: 'cmd_vel' for zenoh-bridge-ros2dds, the full "
+        "'0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_…' key for rmw_zenoh",
+    )
+    state_hz: float = Field(default=5.0, gt=0.0, le=100.0, description="executor/state publish rate")
+    vp: VpTrackerSettings = VpTrackerSettings()
+    pid: PidSettings = PidSettings()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ExecutorSettings:
+        if self.forward_speed_mps > self.max_speed_mps:
+            raise ValueError(
+                f"forward_speed_mps {self.forward_speed_mps} exceeds max_speed_mps {self.max_speed_mps}"
+            )
+        if self.turn_rate_rps > self.max_turn_rate_rps:
+            raise ValueError(
+                f"turn_rate_rps {self.turn_rate_rps} exceeds max_turn_rate_rps {self.max_turn_rate_rps}"
+            )
+        if self.cmd_ttl_s * self.control_hz < 1.0:
+            raise ValueError(
+                f"cmd_ttl_s {self.cmd_ttl_s} is shorter than one control period (1/control_hz): "
+                "the base would stop between commands"
+            )
+        return self

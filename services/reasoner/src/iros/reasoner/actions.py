@@ -1,0 +1,61 @@
+"""The action grammar of System Two's final answer: ``ACTION: CW(90)`` on the last line.
+
+The grammar is a closed set of strings (the robot's action set, with the turn angles the
+executor supports), so it can be written as a token trie that a logits processor can force
+(:mod:`iros.reasoner.logits`), and parsed with the shared :meth:`Action.parse`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable, Sequence
+
+from iros.shared.messages import Action, ActionKind
+
+ACTION_MARKER = "ACTION:"
+
+# The actions System Two may choose (paper §3: Forward, CW(N), CCW(N), Turn Back; Idle on
+# arrival). Hold and EStop are the system's own, never the VLM's.
+DEFAULT_TURN_DEGREES: tuple[int, ...] = (45, 90)
+
+_FINAL = re.compile(
+    r"ACTION:\s*(?P<action>Forward|TurnBack|Turn Back|Idle|CCW\(\s*\d+(?:\.\d+)?\s*\)|CW\(\s*\d+(?:\.\d+)?\s*\))",
+    re.IGNORECASE,
+)
+
+
+def action_names(turn_degrees: Sequence[int] = DEFAULT_TURN_DEGREES) -> list[str]:
+    """Every action the VLM may answer, in the paper's notation: Forward, CW(90), …"""
+    names = ["Forward"]
+    names += [f"CW({d})" for d in turn_degrees]
+    names += [f"CCW({d})" for d in turn_degrees]
+    names += ["TurnBack", "Idle"]
+    return names
+
+
+def final_answers(turn_degrees: Sequence[int] = DEFAULT_TURN_DEGREES) -> list[str]:
+    """The complete final-answer strings, e.g. ``ACTION: CW(90)``."""
+    return [f"{ACTION_MARKER} {name}" for name in action_names(turn_degrees)]
+
+
+def find_final_action(text: str) -> Action | None:
+    """The first complete ``ACTION: …`` in ``text`` as an Action, or None."""
+    match = _FINAL.search(text)
+    if match is None:
+        return None
+    return Action.parse(match["action"])
+
+
+def final_action_end(text: str) -> int | None:
+    """Index just past the first complete final action in ``text`` (to trim trailing text)."""
+    match = _FINAL.search(text)
+    return None if match is None else match.end()
+
+
+def allowed_action(action: Action, turn_degrees: Iterable[int] = DEFAULT_TURN_DEGREES) -> bool:
+    """Is ``action`` one the VLM may choose (its kind, and a turn angle the grammar offers)?"""
+    if action.kind in (ActionKind.FORWARD, ActionKind.TURN_BACK, ActionKind.IDLE):
+        return True
+    if action.kind in (ActionKind.CW, ActionKind.CCW):
+        return action.degrees is not None and int(action.degrees) in set(turn_degrees)
+    return False
