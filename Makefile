@@ -15,10 +15,10 @@ $(PY):
 install: $(STAMP)
 
 $(STAMP): $(PY) $(PYPROJECTS) requirements-dev.txt
-	$(PIP) install -q --no-build-isolation $(foreach d,$(DISTS),-e $(d)) -r requirements-dev.txt
-	# rapidocr-onnxruntime's own requirement is opencv-python, which clashes with the
-	# headless build; its real dependencies are listed in services/perception.
-	$(PIP) install -q --no-deps rapidocr-onnxruntime==1.4.4
+	$(PIP) install -q --no-build-isolation -e 'shared[field]' $(foreach d,$(filter-out shared,$(DISTS)),-e $(d)) -r requirements-dev.txt
+	# Packages listed under [tool.iros] no_deps (rapidocr-onnxruntime: its own requirement
+	# is opencv-python, which clashes with the headless build).
+	$(PIP) install -q --no-deps $$($(PY) deploy/requirements_for.py perception --no-deps)
 	touch $(STAMP)
 
 test: install

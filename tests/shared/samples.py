@@ -80,7 +80,11 @@ def decision() -> Decision:
         source="system1",
         reason="one condition matched",
         latency_ms=12.0,
-        matched=[MatchedCondition(condition="A floor is on the right side", action=Action.parse("CW(45)"), score=0.91)],
+        matched=[
+            MatchedCondition(
+                condition="A floor is on the right side", action=Action.parse("CW(45)"), score=0.91
+            )
+        ],
         stats={"tokens": 0.0},
     )
 
@@ -89,14 +93,23 @@ def all_messages() -> list[Message]:
     fs = frame_set()
     return [
         fs,
-        GateScore(seq=7, stamp=1.0, per_camera={"front": 0.5, "left": 0.4}, combined=0.45, threshold=0.45, is_key=False),
+        GateScore(
+            seq=7,
+            stamp=1.0,
+            per_camera={"front": 0.5, "left": 0.4},
+            combined=0.45,
+            threshold=0.45,
+            is_key=False,
+        ),
         scene(),
         goal(),
         TableRequest(request_id="t-1", goal=goal(), frames=fs),
         table(),
         ThinkRequest(request_id="k-1", goal=goal(), scene=scene(), frames=fs, table=table(), deadline_s=5.0),
         decision(),
-        ExecutorState(stamp=2.0, state="forward", action=Action.parse("Forward"), decision_seq=7, progress=0.5),
+        ExecutorState(
+            stamp=2.0, state="forward", action=Action.parse("Forward"), decision_seq=7, progress=0.5
+        ),
         VelocityCommand(seq=3, stamp=2.0, vx=0.3, wz=-0.1, ttl_s=0.3),
         RangeReading(stamp=2.0, ranges_m={"front": 1.2, "left": 0.8}),
         ErrorReply(code="bad_request", message="goal text is blank", request_id="k-1"),

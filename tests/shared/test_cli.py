@@ -22,7 +22,9 @@ REPO = Path(__file__).resolve().parents[2]
 def _iros(*args: str, config: Path, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "iros.shared.cli", "--config", str(config), *args],
-        capture_output=True, text=True, timeout=timeout,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
     )
 
 

@@ -58,7 +58,9 @@ def test_environment_error_names_the_variable() -> None:
 def test_typo_lists_the_allowed_fields(tmp_path: Path) -> None:
     path = tmp_path / "typo.yaml"
     path.write_text("perception:\n  kfc_treshold: 0.3\n")
-    with pytest.raises(ConfigError, match="unknown field perception.kfc_treshold; allowed here: .*kfc_threshold"):
+    with pytest.raises(
+        ConfigError, match=r"unknown field perception\.kfc_treshold; allowed here: .*kfc_threshold"
+    ):
         load_config(path, env={})
 
 

@@ -32,8 +32,12 @@ PUBSUB_KEYS = {
 
 def _start_peer(router: Router, tmp_path: Path):
     config = router.write_config(tmp_path / "peer.yaml")
-    proc = spawn(["-m", "tests.peers.echo_peer"], config_path=config, env={"PYTHONPATH": str(REPO)},
-                 log_path=tmp_path / "peer.log")
+    proc = spawn(
+        ["-m", "tests.peers.echo_peer"],
+        config_path=config,
+        env={"PYTHONPATH": str(REPO)},
+        log_path=tmp_path / "peer.log",
+    )
     router.wait_alive("echo", timeout=20.0)
     return proc
 
@@ -61,11 +65,15 @@ def test_every_message_type_crosses_processes_intact(router: Router, tmp_path: P
                 assert got[kind] == message, kind
             assert all(inbox.received == 1 for inbox in echoes.values())
 
-            table = node.request(node.keys.table, TableRequest(request_id="t-9", goal=goal()), ConditionActionTable, 5.0)
+            table = node.request(
+                node.keys.table, TableRequest(request_id="t-9", goal=goal()), ConditionActionTable, 5.0
+            )
             assert table.request_id == "t-9" and table.destination_text == "306"
             with pytest.raises(RequestError) as info:
                 no_dest = goal().model_copy(update={"destination_text": None})
-                node.request(node.keys.table, TableRequest(request_id="t-10", goal=no_dest), ConditionActionTable, 5.0)
+                node.request(
+                    node.keys.table, TableRequest(request_id="t-10", goal=no_dest), ConditionActionTable, 5.0
+                )
             assert info.value.code == "bad_request" and "destination_text" in info.value.message
             decision = node.request(
                 node.keys.think, ThinkRequest(request_id="k-1", goal=goal(), scene=scene()), Decision, 5.0

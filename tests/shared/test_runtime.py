@@ -53,7 +53,9 @@ def test_bad_messages_are_dropped_counted_per_kind_and_the_service_keeps_serving
         key = sender.keys.goal
         bad = {
             "not_msgpack": b"\xc1\xc1garbage",
-            "wrong_version": msgpack.packb({"v": SCHEMA_VERSION + 1, "k": "goal", "d": {"id": "g", "text": "x"}}),
+            "wrong_version": msgpack.packb(
+                {"v": SCHEMA_VERSION + 1, "k": "goal", "d": {"id": "g", "text": "x"}}
+            ),
             "invalid": msgpack.packb({"v": SCHEMA_VERSION, "k": "goal", "d": {"id": "g"}}),
             "wrong_kind": encode(table()),
             "oversized": encode(Goal(id="g", text="x" * 500)).ljust(5000, b"\x00"),
@@ -73,7 +75,7 @@ def test_bad_messages_are_dropped_counted_per_kind_and_the_service_keeps_serving
 def test_publisher_refuses_a_message_over_the_cap(router: Router) -> None:
     with _node(router, "sender", **{"bus.max_payload_bytes": 4096}) as node:
         pub = node.publisher(node.keys.frames, FrameSet)
-        with pytest.raises(ValueError, match="bus.max_payload_bytes"):
+        with pytest.raises(ValueError, match=r"bus\.max_payload_bytes"):
             pub.put(frame_set(width=320, height=240))
 
 
@@ -103,11 +105,17 @@ def test_request_reply_error_unavailable_and_timeout(router: Router) -> None:
         tables = server.queryable(server.keys.table, TableRequest)
         time.sleep(0.3)
         with pytest.raises(RequestError) as info:
-            client.request(client.keys.think, ThinkRequest(request_id="k", goal=goal(), scene=scene()), Decision, 1.0)
+            client.request(
+                client.keys.think, ThinkRequest(request_id="k", goal=goal(), scene=scene()), Decision, 1.0
+            )
         assert info.value.code == "unavailable"
 
         client.request_async(
-            client.keys.table, TableRequest(request_id="t-1", goal=goal()), ConditionActionTable, 3.0, tag="t-1"
+            client.keys.table,
+            TableRequest(request_id="t-1", goal=goal()),
+            ConditionActionTable,
+            3.0,
+            tag="t-1",
         )
         request = server.next_event(2.0)
         assert isinstance(request, Request) and request.inbox is tables
@@ -116,7 +124,11 @@ def test_request_reply_error_unavailable_and_timeout(router: Router) -> None:
         assert isinstance(reply, ReplyReceived) and reply.tag == "t-1" and reply.reply == table()
 
         client.request_async(
-            client.keys.table, TableRequest(request_id="t-2", goal=goal()), ConditionActionTable, 3.0, tag="t-2"
+            client.keys.table,
+            TableRequest(request_id="t-2", goal=goal()),
+            ConditionActionTable,
+            3.0,
+            tag="t-2",
         )
         request = server.next_event(2.0)
         assert isinstance(request, Request)
@@ -127,7 +139,11 @@ def test_request_reply_error_unavailable_and_timeout(router: Router) -> None:
 
         started = time.monotonic()
         client.request_async(
-            client.keys.table, TableRequest(request_id="t-3", goal=goal()), ConditionActionTable, 0.5, tag="t-3"
+            client.keys.table,
+            TableRequest(request_id="t-3", goal=goal()),
+            ConditionActionTable,
+            0.5,
+            tag="t-3",
         )
         pending = server.next_event(2.0)  # taken and held, never answered
         assert isinstance(pending, Request)

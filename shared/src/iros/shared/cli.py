@@ -211,6 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("config", help="validate the config and print it with overrides applied")
     p.set_defaults(func=cmd_config)
 
+    from iros.shared.fieldops import register as register_fieldops
+
+    register_fieldops(sub, _config)
     for ep in importlib.metadata.entry_points(group="iros.cli"):
         ep.load()(sub)
     return parser

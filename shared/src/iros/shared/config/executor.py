@@ -60,6 +60,9 @@ class PidSettings(Settings):
         default=3.0, gt=0.0, le=30.0, description="|bearing of the VP| under this counts as aligned"
     )
     settle_s: Seconds = Field(default=0.6, description="aligned this long -> the turn succeeded")
+    align_timeout_s: Seconds = Field(
+        default=10.0, description="a turn that never settles on its VP ends (by yaw, or failed) after this"
+    )
 
 
 class ExecutorSettings(Settings):

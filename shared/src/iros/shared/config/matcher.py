@@ -2,25 +2,73 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from iros.shared.config.base import Fraction, ModelRef, Seconds, Settings
 
+CameraName = Literal["left", "front", "right"]
+Region = Literal["immediate", "distant"]
+
 
 class MatcherSettings(Settings):
+    matcher: Literal["structured", "literal"] = Field(
+        default="structured",
+        description="structured: conditions parsed into class/side/region slots that must agree "
+        "with the scene's facts, embeddings only for landmark words and OCR text (default); "
+        "literal: the paper's whole-sentence cosine, which confuses left and right (DESIGN.md §4)",
+    )
     threshold: Fraction = Field(
         default=0.6,
-        description="Vision-Condition Matching: a condition whose cosine similarity to a "
-        "scene sentence reaches this contributes its action (calibrate with `iros calibrate`)",
+        description="Vision-Condition Matching: a condition whose similarity reaches this "
+        "contributes its action to UniqueActions (structured: the open-vocabulary parts; "
+        "literal: whole sentences). Chosen by `iros calibrate` on the synthetic labelled set: "
+        "0.60 keeps structured precision at its maximum with the widest coverage",
+    )
+    min_coverage: Fraction = Field(
+        default=0.05,
+        description="a segmentation fact counts as seen only when it covers this share of its "
+        "zone; below it, slivers of floor bleeding into a side zone make phantom junctions "
+        "(the paper's false-positive turnovers)",
     )
     arrival_threshold: Fraction = Field(
         default=0.8,
         description="Destination Arrival: vision-text similarity of view and goal "
         "description needed to arrive (paper: 80 %)",
     )
+    arrival_cameras: list[CameraName] = Field(
+        default_factory=lambda: ["front"],
+        description="with the offline encoder (no similarity), the destination text must be "
+        "read on one of these cameras",
+    )
+    arrival_region: Region | None = Field(
+        default="immediate",
+        description="with the offline encoder, the destination text must be read in this "
+        "region (immediate: the plate is close); null accepts any",
+    )
     text_model: ModelRef = ModelRef(repo_id="sentence-transformers/all-MiniLM-L6-v2")
+    embedding_cache: int = Field(
+        default=4096, ge=16, le=1_000_000, description="scene sentences kept embedded (LRU)"
+    )
     think_deadline_s: Seconds = Field(
         default=25.0, description="how long a turnover waits for System Two before 'hold'"
     )
+    hold_on_turnover: bool = Field(
+        default=True,
+        description="publish a Hold decision the moment a turnover starts, so the robot waits "
+        "stopped for System Two (the paper's behaviour) instead of carrying on",
+    )
     table_timeout_s: Seconds = Field(default=60.0, description="per try of reasoner/table")
     table_retries: int = Field(default=3, ge=0, le=20)
+    table_retry_backoff_s: Seconds = Field(
+        default=2.0, description="wait between table tries (an absent reasoner fails at once)"
+    )
+    table_retry_interval_s: Seconds = Field(
+        default=30.0,
+        description="after the retries are spent, ask again this often, so a reasoner that "
+        "comes back mid-trip is used without an operator",
+    )
+    frame_history: int = Field(
+        default=16, ge=1, le=256, description="frame sets kept to send the images a scene came from"
+    )

@@ -1,0 +1,163 @@
+"""Deployment files, validated without a Docker engine (none runs on CI): parse and check."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+import zenoh
+
+pytestmark = pytest.mark.unit
+
+REPO = Path(__file__).resolve().parents[2]
+DEPLOY = REPO / "deploy"
+GIB = 1024**3
+# The Orin NX has 16 GB shared by CPU and GPU; L4T and the desktop-less OS keep ~2.4 GB.
+ORIN_NX_BUDGET_BYTES = int(13.75 * GIB)
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML with Compose's `!reset` / `!override` tags."""
+
+
+_Loader.add_constructor("!reset", lambda loader, node: None)
+_Loader.add_constructor("!override", lambda loader, node: loader.construct_object(node))
+
+
+def _compose(name: str) -> dict[str, Any]:
+    return yaml.load((DEPLOY / name).read_text(), Loader=_Loader)
+
+
+def _bytes(limit: str) -> int:
+    number, unit = re.fullmatch(r"(\d+)([kmg]?)", limit.lower()).groups()  # type: ignore[union-attr]
+    return int(number) * {"": 1, "k": 1024, "m": 1024**2, "g": GIB}[unit]
+
+
+def _requirements(service: str, *extra: str) -> list[str]:
+    out = subprocess.run(
+        [sys.executable, str(DEPLOY / "requirements_for.py"), service, *extra],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return [re.split(r"[<>=!~\[ ]", line, maxsplit=1)[0].lower() for line in out.splitlines()]
+
+
+def _code_services() -> set[str]:
+    return {ep.name for ep in importlib.metadata.entry_points(group="iros.services")}
+
+
+ROBOT = _compose("compose.yaml")["services"]
+SERVICES = {name: spec for name, spec in ROBOT.items() if name != "router"}
+
+
+def test_every_service_of_the_code_base_is_in_compose() -> None:
+    assert _code_services() <= set(SERVICES), _code_services() - set(SERVICES)
+    assert {p.name for p in (REPO / "services").iterdir() if (p / "pyproject.toml").exists()} == set(SERVICES)
+
+
+@pytest.mark.parametrize("name", sorted(SERVICES))
+def test_service_has_liveliness_health_check_restart_and_mounts(name: str) -> None:
+    spec = SERVICES[name]
+    assert spec["healthcheck"]["test"][:5] == ["CMD", "iros", "health", "--service", name]
+    assert spec["restart"] == "unless-stopped"
+    assert spec["depends_on"]["router"]["condition"] == "service_healthy"
+    volumes = spec["volumes"]
+    assert any(v.endswith(":/models:ro") for v in volumes), "models volume must be read-only"
+    assert any(v.endswith(":/config/robot.yaml:ro") for v in volumes)
+    assert spec["logging"]["options"]["max-size"]
+    assert spec["build"]["args"]["SERVICE"] == name
+
+
+def test_memory_limits_add_up_within_the_orin_nx_budget() -> None:
+    limits = {name: _bytes(spec["mem_limit"]) for name, spec in ROBOT.items()}
+    assert sum(limits.values()) <= ORIN_NX_BUDGET_BYTES, {k: v / GIB for k, v in limits.items()}
+    assert limits["reasoner"] == max(limits.values())  # the VLM has its own, largest limit
+    assert limits["reasoner"] >= int(8.6 * 1e9)  # Gemma3-4B bf16 weights alone
+
+
+def test_gpu_services_use_the_l4t_torch_image_and_never_reinstall_torch() -> None:
+    for name in ("perception", "reasoner"):
+        assert SERVICES[name]["build"]["dockerfile"] == "deploy/docker/Dockerfile.torch"
+        assert SERVICES[name]["runtime"] == "nvidia"
+    torch_file = (DEPLOY / "docker" / "Dockerfile.torch").read_text()
+    assert re.search(r"ARG BASE_IMAGE=\S*l4t-pytorch", torch_file)
+    assert "--exclude torch torchvision" in torch_file and "-c /base-constraints.txt" in torch_file
+    for name in ("camera", "matcher", "executor"):
+        assert SERVICES[name]["build"]["dockerfile"] == "deploy/docker/Dockerfile.python"
+
+
+@pytest.mark.parametrize("path", ["docker/Dockerfile.python", "docker/Dockerfile.torch"])
+def test_images_are_multi_stage_non_root_and_install_only_their_service(path: str) -> None:
+    text = (DEPLOY / path).read_text()
+    assert len(re.findall(r"^FROM ", text, re.M)) == 2
+    assert re.search(r"^USER iros$", text, re.M)
+    copied = re.findall(r"^COPY (?!--from)(\S+)", text, re.M)
+    assert copied == ["deploy/requirements_for.py", "shared/", "services/${SERVICE}/"]
+
+
+def test_image_contents_follow_each_services_own_dependencies() -> None:
+    executor = _requirements("executor")
+    assert not {"torch", "torchvision", "python-doctr", "transformers"} & set(executor)
+    matcher = _requirements("matcher")
+    assert not {"torchvision", "python-doctr", "rapidocr-onnxruntime"} & set(matcher)
+    reasoner = _requirements("reasoner", "--exclude", "torch", "torchvision")
+    assert "transformers" in reasoner
+    assert not {"python-doctr", "onnxruntime", "torch"} & set(reasoner)
+    perception = _requirements("perception", "--exclude", "torch", "torchvision")
+    assert "python-doctr" in perception and "torch" not in perception
+
+
+def test_devices_for_cameras_and_serial_base() -> None:
+    assert all(d.startswith("/dev/video") for d in SERVICES["camera"]["devices"])
+    assert SERVICES["executor"]["devices"] == ["/dev/ttyUSB0:/dev/ttyUSB0"]
+
+
+def test_dev_override_and_remote_variant_parse() -> None:
+    dev = _compose("compose.dev.yaml")["services"]
+    assert set(dev) <= set(ROBOT)
+    assert "pytorch/pytorch" in dev["reasoner"]["build"]["args"]["BASE_IMAGE"]
+    remote = _compose("compose.remote-reasoner.yaml")["services"]
+    assert remote["reasoner"]["profiles"] == ["local-reasoner"]
+    box = _compose("gpu-box/compose.yaml")["services"]
+    assert set(box) == {"router", "reasoner"}
+
+
+def test_router_config_is_valid_zenoh_json5() -> None:
+    conf = zenoh.Config.from_json5((DEPLOY / "zenoh" / "router.json5").read_text())
+    assert json.loads(conf.get_json("mode")) == "router"
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(conf.get_json("transport/link/tx/lease")) == 3000
+
+
+@pytest.mark.skipif(shutil.which("docker-compose") is None, reason="docker-compose not installed")
+@pytest.mark.parametrize("files", [["compose.yaml"], ["compose.yaml", "compose.remote-reasoner.yaml"]])
+def test_docker_compose_config_accepts_the_files(files: list[str]) -> None:
+    args = [a for f in files for a in ("-f", str(DEPLOY / f))]
+    proc = subprocess.run(
+        ["docker-compose", *args, "config", "--quiet"],
+        capture_output=True,
+        text=True,
+        env={"PATH": "/usr/bin:/bin", "IROS_GPU_BOX": "tcp/192.0.2.1:7447"},
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_field_commands_say_in_one_line_that_no_engine_is_reachable(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "iros.shared.cli", "restart", "matcher"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={"PATH": "/usr/bin:/bin", "DOCKER_HOST": f"unix://{tmp_path}/no.sock"},
+    )
+    assert proc.returncode == 3
+    assert len(proc.stderr.strip().splitlines()) == 1 and "no Docker engine reachable" in proc.stderr
