@@ -9,15 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib.metadata
-import os
 import signal
-import subprocess
 import sys
 import threading
-import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any
 
 from iros.shared.config import Config, ConfigError, load_config
 from iros.shared.keys import Keys
@@ -93,86 +88,28 @@ def cmd_health(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- iros up
 
 
-def _pump(prefix: str, stream: Any, out: Any, lock: threading.Lock) -> None:
-    for line in iter(stream.readline, ""):
-        with lock:
-            out.write(f"{prefix} {line}" if line.endswith("\n") else f"{prefix} {line}\n")
-            out.flush()
-    stream.close()
-
-
 def cmd_up(args: argparse.Namespace) -> int:
     config = _config(args)
-    from iros.shared.runtime import open_router
+    from iros.shared.stack import Stack
 
     services = args.services.split(",") if args.services else config.up.services
     missing = [s for s in services if s not in service_entry_points()]
     if missing:
         print(f"iros up: services not installed: {missing}", file=sys.stderr)
         return 2
-    endpoint = args.listen or config.up.router_listen
-    router = open_router([endpoint])
-    print(f"[router] listening on {endpoint}", flush=True)
-    env = dict(os.environ)
-    env["IROS__ZENOH__CONNECT"] = f"[{endpoint}]"
-    env["IROS__ZENOH__MODE"] = "client"
-    if args.config:
-        env["IROS_CONFIG"] = str(Path(args.config).resolve())
-    lock = threading.Lock()
-    children: dict[str, subprocess.Popen[str]] = {}
-    pumps: list[threading.Thread] = []
     stop = threading.Event()
-
-    def on_signal(_signum: int, _frame: object) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    width = max(len(s) for s in services)
-    for name in services:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "iros.shared.cli", "service", name],
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            bufsize=1,
-            start_new_session=True,  # Ctrl-C reaches us only; we stop children in order
-        )
-        children[name] = proc
-        thread = threading.Thread(
-            target=_pump, args=(f"[{name:<{width}}]", proc.stdout, sys.stdout, lock), daemon=True
-        )
-        thread.start()
-        pumps.append(thread)
-    exit_codes: dict[str, int] = {}
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stack = Stack(services, args.listen or config.up.router_listen, config_path=args.config)
+    stack.start()
     try:
-        while not stop.is_set():
-            for name, proc in children.items():
-                if name not in exit_codes and proc.poll() is not None:
-                    exit_codes[name] = proc.returncode
-                    print(f"[iros up] {name} exited with {proc.returncode}", flush=True)
-            if len(exit_codes) == len(children):
-                break
+        while not stop.is_set() and not stack.all_exited():
+            stack.poll()
             stop.wait(0.2)
     finally:
-        for proc in children.values():
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + 5.0
-        for name, proc in children.items():
-            try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            exit_codes.setdefault(name, proc.returncode)
-        for thread in pumps:
-            thread.join(1.0)
-        router.close()
-    summary = ", ".join(f"{n}={c}" for n, c in exit_codes.items())
-    print(f"[iros up] stopped: {summary}", flush=True)
-    return 0 if all(c == 0 for c in exit_codes.values()) else 1
+        codes = stack.stop()
+    stack.say("[iros up] stopped: " + ", ".join(f"{n}={c}" for n, c in codes.items()))
+    return 0 if all(c == 0 for c in codes.values()) else 1
 
 
 # --------------------------------------------------------------------------- iros config
