@@ -21,6 +21,7 @@ from iros.shared.messages import (
     MatchedCondition,
     Message,
     OcrText,
+    OperatorReset,
     RangeReading,
     SceneDescription,
     SpatialFact,
@@ -110,6 +111,7 @@ def all_messages() -> list[Message]:
         ExecutorState(
             stamp=2.0, state="forward", action=Action.parse("Forward"), decision_seq=7, progress=0.5
         ),
+        OperatorReset(stamp=2.5, operator="alice"),
         VelocityCommand(seq=3, stamp=2.0, vx=0.3, wz=-0.1, ttl_s=0.3),
         RangeReading(stamp=2.0, ranges_m={"front": 1.2, "left": 0.8}),
         ErrorReply(code="bad_request", message="goal text is blank", request_id="k-1"),
