@@ -151,6 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     from iros.shared.fieldops import register as register_fieldops
 
     register_fieldops(sub, _config)
+    from iros.shared.security import register as register_security
+
+    register_security(sub)
     for ep in importlib.metadata.entry_points(group="iros.cli"):
         ep.load()(sub)
     return parser

@@ -65,6 +65,11 @@ class Keys:
         return self._k("decision")
 
     @property
+    def trip(self) -> str:
+        """The matcher's queryable: the current trip's goal and Condition-to-Action table."""
+        return self._k("matcher/trip")
+
+    @property
     def executor_state(self) -> str:
         return self._k("executor/state")
 

@@ -474,6 +474,23 @@ class DiagnosticsRequest(Message):
     KIND: ClassVar[str] = "diagnostics_request"
 
 
+class TripRequest(Message):
+    """Ask the matcher for the current trip (``matcher/trip``); the reply is a TripState."""
+
+    KIND: ClassVar[str] = "trip_request"
+
+
+class TripState(Message):
+    """The matcher's trip: its goal, phase, Condition-to-Action table and health."""
+
+    KIND: ClassVar[str] = "trip_state"
+    phase: Literal["no_goal", "awaiting_table", "matching", "arrived"]
+    goal: Goal | None = None
+    table: ConditionActionTable | None = None
+    health: str = Field(default="ok", max_length=2048)
+    decisions: dict[str, int] = Field(default_factory=dict, description="decisions so far, by source")
+
+
 MESSAGE_TYPES: tuple[type[Message], ...] = (
     FrameSet,
     GateScore,

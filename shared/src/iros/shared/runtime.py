@@ -53,6 +53,9 @@ def zenoh_config(settings: ZenohSettings, *, mode: str | None = None) -> zenoh.C
     conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
     conf.insert_json5("listen/endpoints", json.dumps(settings.listen))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
+    if settings.user is not None and settings.password is not None:
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(settings.password.get_secret_value()))
     for key, value in settings.json5.items():
         conf.insert_json5(key, json.dumps(value))
     return conf

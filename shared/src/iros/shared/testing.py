@@ -95,9 +95,10 @@ def _wait(predicate: Callable[[], bool], timeout: float, message: str) -> float:
 
 
 @contextmanager
-def running_router(robot_id: str = "testbot") -> Iterator[Router]:
+def running_router(robot_id: str = "testbot", *, extra: dict[str, Any] | None = None) -> Iterator[Router]:
+    """A router on a free loopback port; ``extra``: more Zenoh config (e.g. security)."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    session = open_router([endpoint])
+    session = open_router([endpoint], extra=extra)
     try:
         yield Router(endpoint, session, robot_id)
     finally:

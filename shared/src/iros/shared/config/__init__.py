@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import Field, ValidationError, field_validator
+from pydantic import Field, SecretStr, ValidationError, field_validator, model_validator
 
 from iros.shared.config.base import Fraction, ModelRef, Seconds, Settings
 from iros.shared.config.camera import CameraSettings
@@ -61,6 +61,18 @@ class ZenohSettings(Settings):
     json5: dict[str, Any] = Field(
         default_factory=dict, description="extra Zenoh config entries, 'path/to/key': value"
     )
+    user: str | None = Field(
+        default=None, description="user/password authentication to the router (iros security init)"
+    )
+    password: SecretStr | None = Field(
+        default=None, description="set it from the environment: IROS__ZENOH__PASSWORD, never in the YAML"
+    )
+
+    @model_validator(mode="after")
+    def _user_and_password_together(self) -> ZenohSettings:
+        if (self.user is None) != (self.password is None):
+            raise ValueError("zenoh.user and zenoh.password go together (set IROS__ZENOH__PASSWORD)")
+        return self
 
 
 class BusSettings(Settings):

@@ -53,9 +53,11 @@ class PidSettings(Settings):
     """PID steering of the optical centre onto the chosen vanishing point (error in radians)."""
 
     kp: float = Field(default=1.6, ge=0.0, le=50.0)
-    ki: float = Field(default=0.1, ge=0.0, le=50.0)
+    ki: float = Field(
+        default=0.02, ge=0.0, le=50.0, description="small: the plant (turning in place) already integrates"
+    )
     kd: float = Field(default=0.08, ge=0.0, le=50.0)
-    integral_limit: float = Field(default=0.5, gt=0.0, le=10.0, description="anti-windup bound (rad s)")
+    integral_limit: float = Field(default=0.2, gt=0.0, le=10.0, description="anti-windup bound (rad s)")
     align_tolerance_deg: float = Field(
         default=3.0, gt=0.0, le=30.0, description="|bearing of the VP| under this counts as aligned"
     )
@@ -83,14 +85,36 @@ class ExecutorSettings(Settings):
     slowdown_distance_m: float = Field(
         default=1.0, ge=0.0, le=10.0, description="speed scales down linearly from here to stop_distance_m"
     )
+    slowdown_min_frac: float = Field(
+        default=0.2,
+        ge=0.0,
+        le=1.0,
+        description="the slow-down never goes below this share of the speed, so the robot reaches "
+        "the stop distance and e-stops instead of crawling toward it forever",
+    )
     estop_sensors: list[str] | None = Field(
-        default=None, description="ultrasonic sensor names that can e-stop (None: all of them)"
+        default_factory=lambda: ["front", "front_left", "front_right"],
+        description="ultrasonic sensors that e-stop and slow down (None: all; a reading with none "
+        "of these names falls back to all its sensors)",
+    )
+    centring_sensors: list[str] = Field(
+        default_factory=lambda: ["left", "right"],
+        description="left and right side sensors that keep Forward centred ([]: VP heading only)",
+    )
+    centring_lookahead_m: float = Field(
+        default=3.0, gt=0.0, le=50.0, description="Forward aims at the corridor centre this far ahead"
+    )
+    centring_max_range_m: float = Field(
+        default=2.0, gt=0.0, le=20.0, description="a side range beyond this is an opening: no centring"
     )
     range_timeout_s: float | None = Field(
         default=None, gt=0.0, description="no range reading for this long -> stop (None: not required)"
     )
     estop_requires_reset: bool = Field(
         default=False, description="after an e-stop clears, wait for an operator reset"
+    )
+    after_estop: Literal["resume", "hold"] = Field(
+        default="resume", description="when an e-stop clears: continue the interrupted action, or Hold"
     )
     deadman_s: Seconds = Field(
         default=1.5, description="no decision or perception heartbeat for this long -> stop"
@@ -143,6 +167,11 @@ class ExecutorSettings(Settings):
     after_turn: Literal["hold", "forward"] = Field(
         default="hold", description="state after a successful CW/CCW/TurnBack"
     )
+    interrupt_turns: bool = Field(
+        default=False,
+        description="let a different action cut a running turn short (off: a turn finishes first; "
+        "Hold, Idle, EStop and turnovers always get through)",
+    )
     decision_rate_hz: float = Field(
         default=10.0, gt=0.0, le=1000.0, description="sustained decisions/s accepted (token bucket)"
     )
@@ -171,12 +200,19 @@ class ExecutorSettings(Settings):
         description="Zenoh key of the Twist: 'cmd_vel' for zenoh-bridge-ros2dds, the full "
         "'0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_…' key for rmw_zenoh",
     )
+    ros2_attachment: bool = Field(
+        default=True, description="add rmw_zenoh's per-sample attachment (seq, timestamp, gid) to each Twist"
+    )
     state_hz: float = Field(default=5.0, gt=0.0, le=100.0, description="executor/state publish rate")
     vp: VpTrackerSettings = VpTrackerSettings()
     pid: PidSettings = PidSettings()
 
     @model_validator(mode="after")
     def _consistent(self) -> ExecutorSettings:
+        if self.centring_sensors and len(self.centring_sensors) != 2:
+            raise ValueError(
+                f"centring_sensors must name two sensors [left, right] or none, got {self.centring_sensors}"
+            )
         if self.forward_speed_mps > self.max_speed_mps:
             raise ValueError(
                 f"forward_speed_mps {self.forward_speed_mps} exceeds max_speed_mps {self.max_speed_mps}"

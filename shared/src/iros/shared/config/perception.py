@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
@@ -18,11 +19,58 @@ class PerceptionSettings(Settings):
     kfc_method: Literal["patch", "pooled"] = Field(
         default="patch", description="patch-wise (the paper's) or pooled-embedding baseline"
     )
+    kfc_combine: Literal["min", "mean"] = Field(
+        default="min",
+        description="combined score over cameras: min (a branch seen by one side camera is enough) or mean",
+    )
+    kfc_centre: bool = Field(
+        default=True,
+        description="subtract the mean patch of both frames before comparing (removes what "
+        "every patch shares, so the score measures layout)",
+    )
+    kfc_shift_tolerance: int = Field(
+        default=1, ge=0, le=3, description="grid cells a patch may move between frames and still match"
+    )
     encoder: Literal["patch_descriptor", "siglip"] = Field(
         default="patch_descriptor", description="offline classical descriptor, or SigLIP"
     )
     encoder_model: ModelRef = ModelRef(repo_id="google/siglip-base-patch16-224")
+    descriptor_grid: int = Field(
+        default=14, ge=2, le=56, description="patch_descriptor grid side (SigLIP-224/16 has 14)"
+    )
     segmentation: Literal["sim_labels", "segformer"] = "sim_labels"
     segmentation_model: ModelRef = ModelRef(repo_id="nvidia/segformer-b0-finetuned-ade-512-512")
     ocr: Literal["rapidocr", "doctr", "none"] = "rapidocr"
     ocr_min_confidence: Fraction = 0.5
+    ocr_model: ModelRef = Field(
+        default=ModelRef(path=Path("models/doctr")),
+        description="docTR weights: a directory with <det_arch>.pt and <reco_arch>.pt state dicts "
+        "(deploy/fetch-models writes models/doctr/)",
+    )
+    doctr_det_arch: str = Field(default="db_mobilenet_v3_large", description="docTR detection architecture")
+    doctr_reco_arch: str = Field(
+        default="crnn_mobilenet_v3_small", description="docTR recognition architecture"
+    )
+    vp_min_inliers: int = Field(
+        default=4, ge=2, description="line segments that must agree on a vanishing point"
+    )
+    vp_inlier_deg: float = Field(
+        default=2.0, gt=0.0, le=15.0, description="a segment supports a VP if it points at it within this"
+    )
+    zone_front_box: Fraction = Field(
+        default=0.12, description="half-size of the 'front' box around the VP, fraction of W and H"
+    )
+    zone_immediate_fraction: Fraction = Field(
+        default=0.4,
+        description="pixels farther than this share of the half-image from the VP are 'immediate'",
+    )
+    zone_min_coverage: Fraction = Field(
+        default=0.02,
+        description="conservative tagging: a class covering this share of a zone is reported",
+    )
+    black_level: float = Field(
+        default=8.0, ge=0.0, le=255.0, description="a camera whose mean grey level is below this is black"
+    )
+    batch_cameras: bool = Field(default=True, description="encode/segment the cameras in one forward pass")
+    parallel_stages: bool = Field(default=True, description="run segmentation and OCR concurrently")
+    torch_threads: int = Field(default=0, ge=0, description="torch intra-op threads; 0 keeps torch's default")
