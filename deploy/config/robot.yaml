@@ -8,6 +8,7 @@ log:
   format: json
 camera:
   source: live
+  devices: { left: /dev/video0, front: /dev/video2, right: /dev/video4 }
 perception:
   encoder: siglip
   encoder_model: { path: /models/siglip-base-patch16-224, dtype: float16, device: cuda }

@@ -61,7 +61,9 @@ class CameraSettings(Settings):
         description="live: V4L2 device path or index per camera, e.g. front: /dev/video0",
     )
     stall_timeout_s: Seconds = Field(
-        default=1.0, description="a camera without a new frame for this long marks the source unhealthy"
+        default=0.8,
+        description="a camera without a new frame for this long marks the source unhealthy; with the "
+        "0.1 s health poll a stall shows within 1 s",
     )
 
     @model_validator(mode="after")

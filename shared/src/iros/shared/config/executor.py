@@ -38,7 +38,7 @@ class VpTrackerSettings(Settings):
     min_score_frac: float = Field(
         default=0.25, gt=0.0, le=10.0, description="candidate's summed inlier length / image width"
     )
-    max_candidates: int = Field(default=4, ge=1, le=16)
+    max_candidates: int = Field(default=4, ge=1, le=16, description="VP candidates kept per frame")
     max_elevation_deg: float = Field(
         default=25.0, gt=0.0, le=90.0, description="candidates further above/below the horizon are dropped"
     )
@@ -52,11 +52,11 @@ class VpTrackerSettings(Settings):
 class PidSettings(Settings):
     """PID steering of the optical centre onto the chosen vanishing point (error in radians)."""
 
-    kp: float = Field(default=1.6, ge=0.0, le=50.0)
+    kp: float = Field(default=1.6, ge=0.0, le=50.0, description="rad/s of yaw rate per rad of VP bearing")
     ki: float = Field(
         default=0.02, ge=0.0, le=50.0, description="small: the plant (turning in place) already integrates"
     )
-    kd: float = Field(default=0.08, ge=0.0, le=50.0)
+    kd: float = Field(default=0.08, ge=0.0, le=50.0, description="damping of the bearing's rate of change")
     integral_limit: float = Field(default=0.2, gt=0.0, le=10.0, description="anti-windup bound (rad s)")
     align_tolerance_deg: float = Field(
         default=3.0, gt=0.0, le=30.0, description="|bearing of the VP| under this counts as aligned"
@@ -70,9 +70,11 @@ class PidSettings(Settings):
 class ExecutorSettings(Settings):
     control_hz: float = Field(default=20.0, gt=0.0, le=200.0, description="control loop rate")
     cmd_ttl_s: float = Field(default=0.3, gt=0.0, le=2.0, description="time-to-live of each velocity command")
-    max_speed_mps: float = Field(default=0.5, gt=0.0, le=3.0)
-    max_accel_mps2: float = Field(default=0.5, gt=0.0, le=10.0)
-    max_turn_rate_rps: float = Field(default=0.8, gt=0.0, le=6.0)
+    max_speed_mps: float = Field(default=0.5, gt=0.0, le=3.0, description="hard cap on |(vx, vy)|")
+    max_accel_mps2: float = Field(
+        default=0.5, gt=0.0, le=10.0, description="speeding up only; stops are immediate"
+    )
+    max_turn_rate_rps: float = Field(default=0.8, gt=0.0, le=6.0, description="hard cap on |wz|")
     max_turn_accel_rps2: float = Field(
         default=3.0, gt=0.0, le=50.0, description="angular acceleration limit (speeding up only)"
     )
@@ -136,7 +138,9 @@ class ExecutorSettings(Settings):
     turnover_behaviour: Literal["stop", "creep"] = Field(
         default="stop", description="what the base does while System Two thinks"
     )
-    creep_speed_mps: float = Field(default=0.1, ge=0.0, le=0.5)
+    creep_speed_mps: float = Field(
+        default=0.1, ge=0.0, le=0.5, description="speed while creeping in a turnover"
+    )
     creep_max_bearing_deg: float = Field(
         default=10.0, gt=0.0, le=45.0, description="creep only while a stable VP is this close to centre"
     )
@@ -157,7 +161,9 @@ class ExecutorSettings(Settings):
     turn_overshoot_deg: float = Field(
         default=30.0, ge=0.0, le=90.0, description="rotate at most this far past the target looking for a VP"
     )
-    turn_back_deg: float = Field(default=180.0, gt=90.0, le=270.0)
+    turn_back_deg: float = Field(
+        default=180.0, gt=90.0, le=270.0, description="TurnBack's nominal rotation (paper: 180°)"
+    )
     turn_back_tolerance_deg: float = Field(default=20.0, gt=0.0, le=60.0, description="TurnBack: 180 ± this")
     vp_required: bool = Field(
         default=False,
@@ -191,7 +197,7 @@ class ExecutorSettings(Settings):
         default=True, description="with serial/ros2 drivers, also publish base/cmd as the command record"
     )
     serial_url: str = Field(default="/dev/ttyUSB0", description="pyserial port or URL (loop://, rfc2217://)")
-    serial_baud: int = Field(default=115200, gt=0)
+    serial_baud: int = Field(default=115200, gt=0, description="serial line speed")
     serial_max_unacked: int = Field(
         default=10, ge=1, le=1000, description="commands without OK before the driver reports unhealthy"
     )

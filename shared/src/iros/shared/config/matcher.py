@@ -48,6 +48,13 @@ class MatcherSettings(Settings):
         "region (immediate: the plate is close); null accepts any",
     )
     text_model: ModelRef = ModelRef(repo_id="sentence-transformers/all-MiniLM-L6-v2")
+    torch_threads: int = Field(
+        default=1,
+        ge=0,
+        le=64,
+        description="CPU threads for the text model (0: torch's default); one short batch per "
+        "scene gains nothing from more, and the matcher shares the CPU with perception",
+    )
     embedding_cache: int = Field(
         default=4096, ge=16, le=1_000_000, description="scene sentences kept embedded (LRU)"
     )

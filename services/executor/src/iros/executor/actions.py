@@ -1,0 +1,247 @@
+"""The built-in behaviours of the paper's action set (paper §4.3).
+
+- Forward: steer onto the oldest stable VP with the PID and drive; it never ends by itself.
+- CW(N) / CCW(N): rotate by commanded-yaw integration; near N, pick the rightmost (CW) or
+  leftmost (CCW) stable VP and align onto it; succeed once aligned for ``pid.settle_s``.
+- TurnBack: the same around 180° ± 20°, picking a VP first seen after the halfway point.
+- Idle (arrived) and Hold: stand still.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+from iros.executor.fsm import ActionRegistry, ActionRequest, Outcome, Status, StepContext
+from iros.executor.limits import STOP, Twist
+from iros.executor.pid import PidGains, PidState, SettleTimer, pid_step
+from iros.executor.vp_tracker import SelectionRule, VpTrack, select_track
+from iros.shared.config.executor import ExecutorSettings
+
+
+def gains(settings: ExecutorSettings) -> PidGains:
+    p = settings.pid
+    return PidGains(p.kp, p.ki, p.kd, p.integral_limit, settings.max_turn_rate_rps)
+
+
+def _usable(track: VpTrack | None, ctx: StepContext) -> bool:
+    return track is not None and track.misses <= ctx.settings.vp.max_misses
+
+
+def steering_error(track: VpTrack, max_abs: float) -> float | None:
+    """The bearing to steer out, or None when it is not a usable number (counted upstream)."""
+    if not math.isfinite(track.bearing) or abs(track.bearing) > max_abs:
+        return None
+    return track.bearing
+
+
+# Bearings beyond this are not steerable whatever the camera (a VP behind the robot).
+MAX_STEER_RAD = math.radians(80.0)
+
+
+class StandStill:
+    """Idle (arrived) and Hold: zero velocity, never finishes by itself."""
+
+    def __init__(self, state: str) -> None:
+        self.state = state
+
+    def start(self, request: ActionRequest, ctx: StepContext) -> None:
+        return None
+
+    def step(self, memory: None, request: ActionRequest, ctx: StepContext) -> Outcome:
+        return Outcome(None, STOP, Status.RUNNING, 1.0 if self.state == "Idle" else 0.0)
+
+
+@dataclass(frozen=True)
+class ForwardMemory:
+    track_id: int | None = None
+    pid: PidState = field(default_factory=PidState)
+
+
+class Forward:
+    state = "Forward"
+
+    def start(self, request: ActionRequest, ctx: StepContext) -> ForwardMemory:
+        return ForwardMemory()
+
+    def step(self, memory: ForwardMemory, request: ActionRequest, ctx: StepContext) -> Outcome:
+        s = ctx.settings
+        track = ctx.tracker.get(memory.track_id)
+        if not _usable(track, ctx):
+            track = select_track(ctx.tracker, "oldest", s.vp)
+        if track is None:
+            note = (
+                f"forward {ctx.distance:.1f} m, no stable VP: straight at {s.forward_blind_speed_mps:g} m/s"
+            )
+            return Outcome(ForwardMemory(), Twist(s.forward_blind_speed_mps, 0.0, 0.0), note=note)
+        error = steering_error(track, MAX_STEER_RAD)
+        if error is None:
+            return Outcome(ForwardMemory(), STOP, note="VP bearing out of range", rejects=("bad_steering",))
+        if ctx.lateral is not None and math.isfinite(ctx.lateral):
+            # Aim at the centre line a look-ahead in front rather than at the VP itself: heading
+            # alone keeps the robot parallel to the walls, this brings it back to the middle.
+            lateral = max(-1.0, min(1.0, ctx.lateral))
+            error += math.atan2(lateral, s.centring_lookahead_m)
+        pid, wz = pid_step(gains(s), memory.pid if memory.track_id == track.id else PidState(), error, ctx.dt)
+        slow = max(0.0, 1.0 - abs(error) / math.radians(s.forward_slowdown_deg))
+        vx = s.forward_speed_mps * slow
+        note = f"forward {ctx.distance:.1f} m on VP {track.id} ({math.degrees(error):+.1f}°)"
+        return Outcome(ForwardMemory(track.id, pid), Twist(vx, 0.0, wz), note=note)
+
+
+Phase = Literal["rotate", "capture", "align"]
+
+
+@dataclass(frozen=True)
+class TurnMemory:
+    phase: Phase = "rotate"
+    track_id: int | None = None
+    pid: PidState = field(default_factory=PidState)
+    settle: SettleTimer = field(default_factory=SettleTimer)
+    halfway_at: float | None = None
+    align_started: float | None = None
+
+
+class Turn:
+    """Rotate toward a target angle, then close the loop on a VP chosen by ``rule``."""
+
+    def __init__(
+        self, state: str, direction: int, rule: SelectionRule, fixed_deg: float | None = None
+    ) -> None:
+        if direction not in (1, -1):
+            raise ValueError("direction is +1 (counter-clockwise) or -1 (clockwise)")
+        self.state = state
+        self.direction = direction
+        self.rule = rule
+        self.fixed_deg = fixed_deg
+
+    def target_deg(self, request: ActionRequest, settings: ExecutorSettings) -> float:
+        if self.fixed_deg is not None:
+            return self.fixed_deg
+        if request.degrees is None:
+            raise ValueError(f"{request.name} needs degrees")
+        return request.degrees
+
+    def tolerance_deg(self, settings: ExecutorSettings) -> float:
+        if self.rule == "newest":
+            return settings.turn_back_tolerance_deg
+        return settings.capture_window_deg
+
+    def start(self, request: ActionRequest, ctx: StepContext) -> TurnMemory:
+        return TurnMemory()
+
+    def _turned(self, ctx: StepContext) -> float:
+        return math.degrees(self.direction * ctx.yaw)
+
+    def _pick(self, memory: TurnMemory, target: float, ctx: StepContext) -> VpTrack | None:
+        """A stable track that ends the turn within tolerance of the target, by the rule."""
+        s = ctx.settings
+        turned = self._turned(ctx)
+        tol = self.tolerance_deg(s)
+        tracker = ctx.tracker
+        feasible = tuple(
+            t
+            for t in tracker.tracks
+            if math.isfinite(t.bearing)
+            and abs(turned + self.direction * math.degrees(t.bearing) - target) <= tol
+        )
+        born_after = memory.halfway_at if self.rule == "newest" else None
+        if self.rule == "newest" and born_after is None:
+            return None
+        return select_track(replace(tracker, tracks=feasible), self.rule, s.vp, born_after=born_after)
+
+    def step(self, memory: TurnMemory, request: ActionRequest, ctx: StepContext) -> Outcome:
+        s = ctx.settings
+        target = self.target_deg(request, s)
+        turned = self._turned(ctx)
+        progress = max(0.0, min(1.0, turned / target))
+        if memory.halfway_at is None and turned >= target / 2.0:
+            memory = replace(memory, halfway_at=ctx.now)
+        rate = self.direction * s.turn_rate_rps
+        if memory.phase == "rotate":
+            if turned < target - s.capture_window_deg:
+                return Outcome(
+                    memory,
+                    Twist(0.0, 0.0, rate),
+                    progress=progress,
+                    note=f"rotating {turned:.0f}°/{target:g}°",
+                )
+            memory = replace(memory, phase="capture")
+        if memory.phase == "capture":
+            track = self._pick(memory, target, ctx)
+            if track is None:
+                if turned >= target and not s.vp_required:
+                    return Outcome(
+                        memory,
+                        STOP,
+                        Status.SUCCEEDED,
+                        1.0,
+                        f"turned {turned:.0f}° by yaw integration, no VP seen",
+                    )
+                if turned >= target + s.turn_overshoot_deg:
+                    return Outcome(memory, STOP, Status.FAILED, progress, f"no VP found by {turned:.0f}°")
+                capture = Twist(0.0, 0.0, rate * s.capture_rate_frac)
+                return Outcome(memory, capture, progress=progress, note=f"looking for a VP at {turned:.0f}°")
+            memory = replace(
+                memory,
+                phase="align",
+                track_id=track.id,
+                pid=PidState(),
+                settle=SettleTimer(),
+                align_started=ctx.now,
+            )
+        track = ctx.tracker.get(memory.track_id)
+        if not _usable(track, ctx):
+            lost = replace(memory, phase="capture", track_id=None)
+            return Outcome(
+                lost,
+                Twist(0.0, 0.0, rate * s.capture_rate_frac),
+                progress=progress,
+                note="VP lost, searching",
+            )
+        assert track is not None
+        error = steering_error(track, MAX_STEER_RAD)
+        if error is None:
+            bad = replace(memory, phase="capture", track_id=None)
+            return Outcome(
+                bad, STOP, progress=progress, note="VP bearing out of range", rejects=("bad_steering",)
+            )
+        pid, wz = pid_step(gains(s), memory.pid, error, ctx.dt)
+        wz = max(-s.turn_rate_rps, min(s.turn_rate_rps, wz))
+        settle = memory.settle.update(error, math.radians(s.pid.align_tolerance_deg), ctx.now)
+        memory = replace(memory, pid=pid, settle=settle)
+        final = turned + self.direction * math.degrees(error)
+        note = f"aligning on VP {track.id} ({math.degrees(error):+.1f}°), turned {turned:.0f}°"
+        if settle.held_for(ctx.now) >= s.pid.settle_s and abs(final - target) <= self.tolerance_deg(s):
+            return Outcome(
+                memory, STOP, Status.SUCCEEDED, 1.0, f"aligned on VP {track.id} after {turned:.0f}°"
+            )
+        if memory.align_started is not None and ctx.now - memory.align_started > s.pid.align_timeout_s:
+            # Never settled (oscillating, or a VP that keeps jumping): decide on the yaw alone.
+            if abs(turned - target) <= self.tolerance_deg(s) and not s.vp_required:
+                return Outcome(memory, STOP, Status.SUCCEEDED, 1.0, f"turned {turned:.0f}°, VP never settled")
+            return Outcome(memory, STOP, Status.FAILED, progress, f"VP {track.id} never settled")
+        return Outcome(memory, Twist(0.0, 0.0, wz), progress=progress, note=note)
+
+
+def default_registry(settings: ExecutorSettings) -> ActionRegistry:
+    """The paper's action set, minus ``settings.disabled_actions``."""
+    registry = ActionRegistry()
+    registry.register("idle", StandStill("Idle"), then="idle")
+    registry.register("hold", StandStill("Hold"), then="hold")
+    registry.register("forward", Forward(), then="forward")
+    after = settings.after_turn
+    registry.register("cw", Turn("CW", -1, "rightmost"), then=after)
+    registry.register("ccw", Turn("CCW", 1, "leftmost"), then=after)
+    registry.register(
+        "turn_back", Turn("TurnBack", 1, "newest", fixed_deg=settings.turn_back_deg), then=after
+    )
+    return registry
+
+
+def apply_disabled(registry: ActionRegistry, disabled: list[str]) -> None:
+    for name in disabled:
+        if name == "hold":
+            raise ValueError("executor.disabled_actions cannot contain 'hold': failures and stops land there")
+        registry.unregister(name)

@@ -1,0 +1,273 @@
+"""The executor's pure step: (state, inputs, now) -> (state, VelocityCommand, ExecutorState).
+
+No Zenoh, no clock: the service (or an in-process harness running the simulator in
+lockstep) passes time in. One step:
+
+1. bookkeeping: dt, heartbeats, liveliness, ranges, operator reset, frame-seq restarts;
+2. decisions, oldest first: unknown/disabled action, stale (older than the one executing,
+   or decided on a view from before the last completed turn), duplicate, over the rate
+   budget (a burst) -> rejected and counted; an EStop decision latches the e-stop;
+   a turnover decision pauses the current action (stop or creep);
+3. the VP tracker: predicted by the yaw commanded since the last step, updated with the
+   front frame's candidates when one arrived;
+4. safety verdict; the FSM steps its behaviour only when moving is allowed;
+5. limits (NaN refused, speed/accel/turn rate clamped, the obstacle slow-down applied);
+   the commanded twist is integrated into the action's yaw and distance.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from iros.executor import safety
+from iros.executor.actions import MAX_STEER_RAD, apply_disabled, default_registry, gains
+from iros.executor.fsm import (
+    ESTOP_STATE,
+    ActionRegistry,
+    ActionRequest,
+    FsmState,
+    integrate,
+    load_plugins,
+    on_clear,
+    on_decision,
+    on_estop,
+    step_behaviour,
+)
+from iros.executor.limits import STOP, LimitError, MotionLimits, Twist, apply_limits
+from iros.executor.pid import PidState, pid_step
+from iros.executor.vp_tracker import TrackerState, VpCandidate, predict, select_track, update_tracks
+from iros.shared.config.executor import ExecutorSettings
+from iros.shared.messages import ActionKind, Decision, ExecutorState, RangeReading, VelocityCommand
+
+TURNS = ("cw", "ccw", "turn_back")
+MAX_DT_S = 0.5
+RANGE_FRESH_S = 0.5  # side ranges older than this are not used for centring
+
+
+@dataclass(frozen=True)
+class FrontObservation:
+    """VP candidates of one front frame (from :func:`iros.executor.vp_tracker.analyse_front`)."""
+
+    seq: int
+    candidates: tuple[VpCandidate, ...]
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """Everything that arrived since the previous step."""
+
+    decisions: tuple[Decision, ...] = ()
+    front: FrontObservation | None = None
+    frame_seq: int | None = None  # newest frame-set seq seen on camera/frames
+    ranges: RangeReading | None = None
+    scene: bool = False  # a perception heartbeat (SceneDescription) arrived
+    alive: frozenset[str] | None = None  # services holding a token now; None: unchanged
+    reset: bool = False  # an operator reset arrived
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    fsm: FsmState = field(default_factory=FsmState)
+    tracker: TrackerState = field(default_factory=TrackerState)
+    safety: safety.SafetyState = field(default_factory=safety.SafetyState)
+    last_twist: Twist = STOP
+    last_now: float | None = None
+    cmd_seq: int = 0
+    tokens: float = 0.0
+    min_decision_seq: int = 0  # decisions for older frames are stale (the view changed)
+    latest_frame_seq: int = -1
+    creep_pid: PidState = field(default_factory=PidState)
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class StepResult:
+    state: ControllerState
+    command: VelocityCommand
+    status: ExecutorState
+    rejected: tuple[str, ...] = ()  # one reject kind per rejected input, for node.counters
+    accepted: tuple[int, ...] = ()  # seqs of the decisions applied
+    safety: str = "go"  # the safety verdict's mode: go, creep, stop or estop
+
+
+def decision_action_name(decision: Decision) -> str:
+    return decision.custom_action or decision.action.kind.value
+
+
+class Controller:
+    """Holds the immutable parts (settings, registry, limits); :meth:`step` is pure."""
+
+    def __init__(self, settings: ExecutorSettings, registry: ActionRegistry | None = None) -> None:
+        self.settings = settings
+        if registry is None:
+            registry = default_registry(settings)
+            load_plugins(registry, settings.plugins)
+        apply_disabled(registry, settings.disabled_actions)
+        registry.validate()
+        self.registry = registry
+        self.limits = MotionLimits(
+            settings.max_speed_mps,
+            settings.max_accel_mps2,
+            settings.max_turn_rate_rps,
+            settings.max_turn_accel_rps2,
+        )
+
+    def initial(self) -> ControllerState:
+        return ControllerState(tokens=float(self.settings.decision_burst))
+
+    # -- the step
+
+    def step(self, state: ControllerState, inputs: Inputs, now: float) -> StepResult:
+        s = self.settings
+        rejected: list[str] = []
+        accepted: list[int] = []
+        dt = 0.0 if state.last_now is None else min(MAX_DT_S, max(0.0, now - state.last_now))
+        tokens = min(float(s.decision_burst), state.tokens + dt * s.decision_rate_hz)
+        sstate = state.safety
+        if inputs.alive is not None:
+            sstate = replace(sstate, alive=inputs.alive)
+        if inputs.scene:
+            sstate = replace(sstate, scene_at=now)
+        if inputs.ranges is not None:
+            sstate = safety.observe_range(sstate, inputs.ranges, now, s)
+        fsm, tracker = state.fsm, state.tracker
+        min_seq, latest_seq = state.min_decision_seq, state.latest_frame_seq
+        if inputs.frame_seq is not None:
+            if inputs.frame_seq < latest_seq:
+                # The camera source restarted and counts from 0 again: old seqs mean nothing now.
+                rejected.append("seq_restart")
+                min_seq = 0
+                fsm = replace(fsm, request=replace(fsm.request, seq=None))
+            latest_seq = inputs.frame_seq
+
+        # decisions, oldest first
+        for decision in sorted(inputs.decisions, key=lambda d: d.seq):
+            sstate = replace(sstate, decision_at=now)  # any decision proves the source alive
+            name = decision_action_name(decision)
+            current = fsm.request.seq
+            if not self.registry.knows(name) and decision.action.kind is not ActionKind.ESTOP:
+                rejected.append("unknown_action")
+            elif (current is not None and decision.seq < current) or decision.seq < min_seq:
+                rejected.append("stale")
+            elif current is not None and decision.seq == current:
+                rejected.append("duplicate")
+            elif tokens < 1.0:
+                rejected.append("burst")
+            elif self._busy(fsm, name, decision):
+                rejected.append("busy")
+            else:
+                tokens -= 1.0
+                if decision.action.kind is ActionKind.ESTOP and decision.custom_action is None:
+                    sstate = safety.latch_decision_estop(sstate)
+                    fsm = replace(fsm, request=replace(fsm.request, seq=decision.seq))
+                    accepted.append(decision.seq)
+                    continue
+                if decision.turnover:
+                    sstate = replace(sstate, turnover=True)
+                    fsm = replace(fsm, request=replace(fsm.request, seq=decision.seq))
+                    accepted.append(decision.seq)
+                    continue
+                sstate = replace(sstate, turnover=False)
+                request = ActionRequest(name, decision.action, decision.seq)
+                fsm, ok = on_decision(fsm, request, self.registry, now, tracker, s)
+                if ok:
+                    accepted.append(decision.seq)
+                else:
+                    rejected.append("estop_override")
+
+        # e-stop latch and release
+        sstate, ignored = safety.try_clear(sstate, s, reset=inputs.reset)
+        if ignored:
+            rejected.append("reset_ignored")
+        if sstate.estop:
+            fsm = on_estop(fsm, sstate.estop_cause)
+        elif fsm.state == ESTOP_STATE:
+            fsm = on_clear(fsm, self.registry, now, tracker, s, resume=s.after_estop == "resume")
+
+        # VP tracker: follow the commanded rotation, then take this frame's candidates
+        tracker = predict(tracker, state.last_twist.wz * dt)
+        if inputs.front is not None:
+            good = [c for c in inputs.front.candidates if _candidate_ok(c)]
+            if len(good) < len(inputs.front.candidates):
+                rejected.append("bad_vp")
+            tracker = update_tracks(tracker, good, now, s.vp)
+
+        verdict = safety.verdict(sstate, now, s)
+        target = STOP
+        creep_pid = state.creep_pid
+        reason = verdict.reason
+        if verdict.mode == "go":
+            before = fsm
+            fsm, outcome = step_behaviour(fsm, self.registry, now, dt, tracker, s, self._lateral(sstate, now))
+            rejected.extend(outcome.rejects)
+            target = outcome.twist
+            reason = outcome.note or fsm.last_result
+            if fsm.request.name != before.request.name and before.request.name in TURNS:
+                min_seq = max(min_seq, latest_seq)  # decisions on frames from before the turn ended are stale
+        elif verdict.mode == "creep":
+            target, creep_pid = self._creep(tracker, creep_pid, dt)
+        try:
+            target = Twist(target.vx * verdict.speed_scale, target.vy * verdict.speed_scale, target.wz)
+            twist = apply_limits(target, state.last_twist, dt, self.limits)
+        except LimitError as exc:
+            rejected.append("bad_steering")
+            twist, reason = STOP, f"refused command: {exc}"
+        fsm = integrate(fsm, twist, dt)
+        new_state = ControllerState(
+            fsm,
+            tracker,
+            sstate,
+            twist,
+            now,
+            state.cmd_seq + 1,
+            tokens,
+            min_seq,
+            latest_seq,
+            creep_pid,
+            reason,
+        )
+        command = VelocityCommand(
+            seq=state.cmd_seq, stamp=max(0.0, now), vx=twist.vx, vy=twist.vy, wz=twist.wz, ttl_s=s.cmd_ttl_s
+        )
+        return StepResult(
+            new_state, command, self.status(new_state, now), tuple(rejected), tuple(accepted), verdict.mode
+        )
+
+    def _lateral(self, sstate: safety.SafetyState, now: float) -> float | None:
+        if sstate.range_at is None or now - sstate.range_at > RANGE_FRESH_S:
+            return None
+        return safety.lateral_offset(dict(sstate.side_ranges), self.settings)
+
+    def _busy(self, fsm: FsmState, name: str, decision: Decision) -> bool:
+        """A running turn is finished first: only stops and the same turn get through."""
+        if self.settings.interrupt_turns or fsm.request.name not in TURNS or decision.turnover:
+            return False
+        return name not in ("hold", "idle", fsm.request.name) and decision.action.kind is not ActionKind.ESTOP
+
+    def _creep(self, tracker: TrackerState, pid: PidState, dt: float) -> tuple[Twist, PidState]:
+        """Creep forward only in a straight corridor: a stable VP close to the centre."""
+        s = self.settings
+        track = select_track(tracker, "oldest", s.vp, max_abs_bearing=math.radians(s.creep_max_bearing_deg))
+        if track is None or s.creep_speed_mps == 0.0:
+            return STOP, PidState()
+        pid, wz = pid_step(gains(s), pid, track.bearing, dt)
+        return Twist(min(s.creep_speed_mps, s.max_speed_mps), 0.0, wz), pid
+
+    def status(self, state: ControllerState, now: float) -> ExecutorState:
+        fsm = state.fsm
+        request = fsm.request
+        return ExecutorState(
+            stamp=max(0.0, now),
+            state=fsm.state,
+            action=request.action,
+            decision_seq=request.seq,
+            progress=max(0.0, min(1.0, fsm.progress)),
+            estop=state.safety.estop,
+            reason=(state.reason or fsm.note or fsm.state.lower())[:512],
+        )
+
+
+def _candidate_ok(candidate: VpCandidate) -> bool:
+    values = (candidate.x, candidate.y, candidate.bearing, candidate.elevation, candidate.score)
+    return all(math.isfinite(v) for v in values) and abs(candidate.bearing) <= MAX_STEER_RAD

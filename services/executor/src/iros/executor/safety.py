@@ -1,0 +1,149 @@
+"""Safety rules that sit above every decision (DESIGN.md §5).
+
+- E-stop: an ultrasonic range under ``stop_distance_m`` latches EStop. It clears only when
+  the range exceeds the stop distance by ``estop_clear_margin_m`` and, when
+  ``estop_requires_reset`` is on, an operator reset arrives after that. An EStop
+  *decision* latches it until an operator reset. No decision clears an e-stop.
+- Deadman: the watched inputs (decisions, perception heartbeats) must be fresh
+  (``deadman_mode``: any or all of them), otherwise stop.
+- Liveliness: every required service must hold its token, otherwise stop.
+- Range timeout (optional): no range reading for ``range_timeout_s`` -> stop.
+- Turnover: while System Two thinks, stop or creep (``turnover_behaviour``).
+
+The verdict ranks estop > stop > creep > go; a stop pauses the running action, it does not
+abandon it, so the robot continues once its inputs are back.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Literal
+
+from iros.shared.config.executor import ExecutorSettings
+from iros.shared.messages import RangeReading
+
+Mode = Literal["go", "creep", "stop", "estop"]
+
+
+@dataclass(frozen=True)
+class SafetyState:
+    estop: bool = False
+    estop_cause: Literal["", "range", "decision"] = ""
+    nearest_m: float = math.inf
+    range_at: float | None = None
+    decision_at: float | None = None
+    scene_at: float | None = None
+    alive: frozenset[str] = frozenset()
+    turnover: bool = False
+    side_ranges: tuple[tuple[str, float], ...] = ()  # the latest reading, for centring
+
+
+@dataclass(frozen=True)
+class Verdict:
+    mode: Mode
+    reason: str = ""
+    speed_scale: float = 1.0  # slow-down as an obstacle approaches (1: no limit)
+
+    @property
+    def moving_allowed(self) -> bool:
+        return self.mode in ("go", "creep")
+
+
+def nearest_range(reading: RangeReading, sensors: list[str] | None) -> float:
+    """The closest range among the sensors that may e-stop (all when ``sensors`` is None).
+
+    A reading that has none of the named sensors falls back to all of its sensors: a
+    misnamed sensor must not switch the e-stop off.
+    """
+    values = [v for k, v in reading.ranges_m.items() if sensors is None or k in sensors]
+    if not values:
+        values = list(reading.ranges_m.values())
+    return min(values, default=math.inf)
+
+
+def lateral_offset(ranges: dict[str, float], settings: ExecutorSettings) -> float | None:
+    """How far right of the corridor centre the robot is (m), from the side sensors; None when
+    centring is off, a side sensor is missing, or a side is open (a junction, a door)."""
+    if not settings.centring_sensors:
+        return None
+    left_name, right_name = settings.centring_sensors
+    left, right = ranges.get(left_name), ranges.get(right_name)
+    if left is None or right is None:
+        return None
+    if max(left, right) > settings.centring_max_range_m:
+        return None
+    return (left - right) / 2.0
+
+
+def observe_range(
+    state: SafetyState, reading: RangeReading, now: float, settings: ExecutorSettings
+) -> SafetyState:
+    nearest = nearest_range(reading, settings.estop_sensors)
+    state = replace(
+        state, nearest_m=nearest, range_at=now, side_ranges=tuple(sorted(reading.ranges_m.items()))
+    )
+    if nearest < settings.stop_distance_m and not (state.estop and state.estop_cause == "decision"):
+        return replace(state, estop=True, estop_cause="range")
+    return state
+
+
+def clears(state: SafetyState, settings: ExecutorSettings) -> bool:
+    """Whether the range would let a range e-stop go (ignoring the operator reset)."""
+    return state.nearest_m >= settings.stop_distance_m + settings.estop_clear_margin_m
+
+
+def try_clear(state: SafetyState, settings: ExecutorSettings, *, reset: bool) -> tuple[SafetyState, bool]:
+    """Clear the e-stop if the rules allow; returns (state, whether a reset was ignored)."""
+    if not state.estop:
+        return state, False
+    if state.estop_cause == "decision":
+        if reset and clears(state, settings):
+            return replace(state, estop=False, estop_cause=""), False
+        return state, reset
+    if not clears(state, settings):
+        return state, reset  # a reset while the obstacle is still there does nothing
+    if settings.estop_requires_reset and not reset:
+        return state, False
+    return replace(state, estop=False, estop_cause=""), False
+
+
+def latch_decision_estop(state: SafetyState) -> SafetyState:
+    return replace(state, estop=True, estop_cause="decision")
+
+
+def _fresh(at: float | None, now: float, timeout: float) -> bool:
+    return at is not None and now - at <= timeout
+
+
+def verdict(state: SafetyState, now: float, settings: ExecutorSettings) -> Verdict:
+    """What the base may do now."""
+    if state.estop:
+        if state.estop_cause == "decision":
+            return Verdict("estop", "e-stop decision: waiting for an operator reset")
+        if clears(state, settings):
+            return Verdict("estop", "e-stop: range clear, waiting for an operator reset")
+        return Verdict(
+            "estop", f"e-stop: obstacle at {state.nearest_m:.2f} m < {settings.stop_distance_m:g} m"
+        )
+    if settings.range_timeout_s is not None and not _fresh(state.range_at, now, settings.range_timeout_s):
+        return Verdict("stop", f"no ultrasonic range for {settings.range_timeout_s:g} s")
+    missing = sorted(set(settings.required_services) - state.alive)
+    if missing:
+        return Verdict("stop", f"required service(s) not alive: {', '.join(missing)}")
+    watched = {"decision": state.decision_at, "scene": state.scene_at}
+    fresh = {name: _fresh(watched[name], now, settings.deadman_s) for name in settings.deadman_inputs}
+    ok = any(fresh.values()) if settings.deadman_mode == "any" else all(fresh.values())
+    if not ok:
+        silent = ", ".join(sorted(n for n, f in fresh.items() if not f))
+        return Verdict("stop", f"deadman: no {silent} for {settings.deadman_s:g} s")
+    scale = 1.0
+    span = settings.slowdown_distance_m - settings.stop_distance_m
+    if span > 0.0 and state.nearest_m < settings.slowdown_distance_m:
+        scale = (state.nearest_m - settings.stop_distance_m) / span
+        scale = max(settings.slowdown_min_frac, min(1.0, scale))
+    if state.turnover:
+        if settings.turnover_behaviour == "creep":
+            return Verdict("creep", "turnover: creeping while System Two thinks", scale)
+        return Verdict("stop", "turnover: waiting for System Two")
+    return Verdict("go", "", scale)

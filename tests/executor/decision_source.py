@@ -1,0 +1,32 @@
+"""A stand-in for the matcher and perception: Forward decisions and scene heartbeats at 5 Hz.
+
+Run as its own process (``python tests/executor/decision_source.py``, config from
+$IROS_CONFIG) so a test can SIGKILL it mid-motion. It holds the ``matcher`` liveliness
+token, as the real matcher does.
+"""
+
+from __future__ import annotations
+
+import time
+
+from iros.shared.config import load_config
+from iros.shared.messages import Action, Decision, SceneDescription
+from iros.shared.runtime import Node
+
+
+def main() -> None:
+    config = load_config()
+    with Node.open("matcher", config) as node:
+        decisions = node.publisher(node.keys.decision, Decision)
+        scenes = node.publisher(node.keys.scene, SceneDescription)
+        seq = 0
+        while node.running:
+            seq += 1
+            now = time.time()
+            scenes.put(SceneDescription(seq=seq, stamp=now, is_key=False))
+            decisions.put(Decision(seq=seq, stamp=now, action=Action.parse("Forward"), source="system1"))
+            time.sleep(0.2)
+
+
+if __name__ == "__main__":
+    main()

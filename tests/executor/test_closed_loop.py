@@ -1,0 +1,64 @@
+"""Closed loop in the simulator: the executor's core drives the simulated base in lockstep."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from iros.shared.config.executor import ExecutorSettings
+
+from .sim_loop import Pose, run_lockstep, wrap_deg
+
+pytestmark = pytest.mark.integration
+
+
+def test_forward_keeps_the_robot_centred_for_20_m() -> None:
+    # Start 0.3 m off the centre line and 8° off the corridor's axis (tiny: 2 m wide, along +x).
+    world, trace = run_lockstep(
+        Pose(0.0, 0.3, math.radians(8.0)), "Forward", 90.0, stop_when=lambda w, r: w.pose.x >= 20.0
+    )
+    assert world.pose.x >= 20.0 and not world.collided
+    after_settling = [p for p in trace.poses if p.x > 4.0]
+    assert max(abs(p.y) for p in after_settling) < 0.15
+    assert max(abs(wrap_deg(p.yaw)) for p in after_settling) < 3.0
+    assert abs(world.pose.y) < 0.1
+    assert all(r.status.state == "Forward" for r in trace.results[2:])
+    elapsed = len(trace.results) * 0.05
+    assert 20.0 / elapsed > 0.3  # it cruised, not crawled (m/s)
+
+
+def test_ccw_90_at_a_junction_ends_aligned_with_the_new_corridor() -> None:
+    # The tiny building's junction J at (14, 0): the branch to N runs along +y (yaw 90°).
+    world, trace = run_lockstep(Pose(14.0, 0.0, 0.0), "CCW(90)", 15.0, redecide_s=None)
+    assert trace.last.status.state == "Hold"
+    assert "ccw succeeded: aligned on VP" in trace.last.status.reason
+    assert abs(wrap_deg(world.pose.yaw) - 90.0) < 3.0
+    # ground truth: the new corridor's vanishing point sits on the optical centre
+    view = world.render()["front"]
+    assert view.vanishing_point is not None
+    assert abs(view.vanishing_point[0] - view.camera.width / 2) < 0.05 * view.camera.width
+
+
+def test_turn_back_in_a_corridor_lands_within_180_plus_minus_20() -> None:
+    world, trace = run_lockstep(Pose(8.0, 0.0, 0.0), "TurnBack", 20.0, redecide_s=None)
+    assert trace.last.status.state == "Hold"
+    assert abs(abs(wrap_deg(world.pose.yaw)) - 180.0) <= 20.0
+    assert abs(abs(wrap_deg(world.pose.yaw)) - 180.0) <= 3.0  # aligned on the corridor's other end
+
+
+def test_an_obstacle_range_stops_it_within_the_stop_distance() -> None:
+    # Drive at the dead end E (24, 0): the end wall is the obstacle.
+    settings = ExecutorSettings(required_services=[])
+    world, trace = run_lockstep(Pose(20.0, 0.0, 0.0), "Forward", 40.0, settings=settings)
+    assert not world.collided
+    assert trace.last.status.state == "EStop" and trace.last.status.estop
+    assert trace.last.command.is_stop()
+    front = world.ranges(0.0).ranges_m["front"]
+    assert 0.0 < front < settings.stop_distance_m
+    assert front > settings.stop_distance_m - 0.05  # it stopped at the line, not after a long coast
+    # the base stays put while the obstacle is there, whatever System One keeps deciding
+    stopped_at = next(i for i, r in enumerate(trace.results) if r.status.estop)
+    assert all(r.command.is_stop() for r in trace.results[stopped_at:])
+    x_at_stop = trace.poses[stopped_at].x
+    assert world.pose.x - x_at_stop < 0.01

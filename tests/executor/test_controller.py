@@ -1,0 +1,345 @@
+"""The pure controller: bad input, safety rules, TurnBack, limits — no bus, no simulator."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import pytest
+from hypothesis import given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
+
+from iros.executor.controller import Controller, ControllerState, FrontObservation, Inputs, StepResult
+from iros.executor.limits import within_limits
+from iros.executor.vp_tracker import VpCandidate
+from iros.shared.messages import RangeReading
+
+from .helpers import candidate, clear_ranges, decision, settings
+
+pytestmark = pytest.mark.unit
+
+DT = 0.05
+
+
+class Loop:
+    """Steps a controller at 20 Hz; ``extra(k)`` adds per-step inputs."""
+
+    def __init__(self, controller: Controller) -> None:
+        self.c = controller
+        self.state: ControllerState = controller.initial()
+        self.k = 0
+        self.last: StepResult | None = None
+        self.rejected: list[str] = []
+
+    @property
+    def now(self) -> float:
+        return self.k * DT
+
+    def step(self, **inputs: object) -> StepResult:
+        inputs.setdefault("scene", True)
+        result = self.c.step(self.state, Inputs(**inputs), self.now)  # type: ignore[arg-type]
+        self.state, self.last = result.state, result
+        self.rejected.extend(result.rejected)
+        self.k += 1
+        return result
+
+    def run(self, seconds: float, make: Callable[[int], dict[str, object]] | None = None) -> StepResult:
+        result = self.last
+        for _ in range(round(seconds / DT)):
+            result = self.step(**(make(self.k) if make else {}))
+        assert result is not None
+        return result
+
+
+def forward_loop(**overrides: object) -> Loop:
+    loop = Loop(Controller(settings(**overrides)))
+    loop.step(decisions=(decision(1, "Forward"),), ranges=clear_ranges())
+    loop.run(1.0)
+    assert loop.last is not None and loop.last.command.vx > 0.0
+    return loop
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def test_unknown_and_disabled_actions_are_rejected_and_counted() -> None:
+    loop = Loop(Controller(settings(disabled_actions=["turn_back"])))
+    result = loop.step(decisions=(decision(1, "Hold", custom_action="moonwalk"), decision(2, "TurnBack")))
+    assert result.rejected.count("unknown_action") == 2
+    assert result.status.state == "Idle"
+
+
+def test_stale_and_duplicate_decisions_are_rejected() -> None:
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(10, "Forward"),))
+    result = loop.step(decisions=(decision(9, "TurnBack"), decision(10, "CW(90)")))
+    assert sorted(result.rejected) == ["duplicate", "stale"]
+    assert result.status.state == "Forward" and result.status.decision_seq == 10
+
+
+def test_a_burst_of_decisions_is_cut_to_the_rate_budget() -> None:
+    loop = Loop(Controller(settings(decision_burst=5, decision_rate_hz=2.0)))
+    burst = tuple(decision(seq, "Forward") for seq in range(1, 21))
+    result = loop.step(decisions=burst)
+    assert len(result.accepted) == 5 and result.rejected.count("burst") == 15
+    loop.run(1.0)  # two tokens back after a second at 2 Hz
+    result = loop.step(decisions=tuple(decision(seq, "Forward") for seq in range(30, 34)))
+    assert len(result.accepted) == 2
+
+
+def test_a_running_turn_refuses_other_moves_but_not_stops() -> None:
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(1, "CW(90)"),))
+    loop.run(0.5)
+    result = loop.step(decisions=(decision(2, "Forward"),))
+    assert result.rejected == ("busy",) and result.status.state == "CW"
+    result = loop.step(decisions=(decision(3, "Hold"),))
+    assert result.status.state == "Hold" and result.command.is_stop()
+
+
+def test_decisions_on_frames_from_before_a_turn_ended_are_stale() -> None:
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(5, "CCW(45)"),), frame_seq=5)
+    for k in range(200):
+        result = loop.step(frame_seq=6 + k)
+        if result.status.state == "Hold":
+            break
+    assert loop.last is not None and loop.last.status.state == "Hold"
+    ended_at = loop.state.latest_frame_seq
+    result = loop.step(decisions=(decision(ended_at - 3, "CCW(45)"),))
+    assert result.rejected == ("stale",) and result.status.state == "Hold"
+    result = loop.step(decisions=(decision(ended_at + 1, "Forward"),))
+    assert result.status.state == "Forward"
+
+
+def test_a_camera_restart_resets_the_sequence_baseline() -> None:
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(500, "Forward"),), frame_seq=500)
+    result = loop.step(frame_seq=0)
+    assert "seq_restart" in result.rejected
+    result = loop.step(decisions=(decision(2, "Hold"),), frame_seq=2)
+    assert result.status.state == "Hold"
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        VpCandidate(math.nan, 240.0, math.nan, 0.0, 1.0, 5),
+        VpCandidate(320.0, 240.0, math.radians(120.0), 0.0, 1.0, 5),  # behind the camera
+        VpCandidate(320.0, math.inf, 0.0, math.inf, 1.0, 5),
+    ],
+)
+def test_non_finite_or_out_of_range_vps_are_rejected_and_never_steer(bad: VpCandidate) -> None:
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(1, "Forward"),))
+    for _ in range(10):
+        result = loop.step(front=FrontObservation(loop.k, (bad,)))
+        assert "bad_vp" in result.rejected
+        assert result.command.wz == 0.0 and math.isfinite(result.command.vx)
+    assert loop.state.tracker.tracks == ()
+
+
+# --------------------------------------------------------------------------- safety
+
+
+def test_an_obstacle_estops_and_no_decision_overrides_it_until_the_range_clears() -> None:
+    loop = forward_loop()
+    result = loop.step(ranges=clear_ranges(front=0.2))
+    assert result.command.is_stop() and result.status.estop and result.status.state == "EStop"
+    result = loop.step(decisions=(decision(2, "Forward"),), ranges=clear_ranges(front=0.2))
+    assert result.rejected == ("estop_override",) and result.command.is_stop()
+    result = loop.step(ranges=clear_ranges(front=0.38))  # above the stop distance but inside the margin
+    assert result.status.estop
+    result = loop.step(ranges=clear_ranges(front=0.6))
+    assert not result.status.estop and result.status.state == "Forward"
+    assert loop.run(0.5).command.vx > 0.0
+
+
+def test_estop_can_require_an_operator_reset() -> None:
+    loop = forward_loop(estop_requires_reset=True)
+    loop.step(ranges=clear_ranges(front=0.1))
+    result = loop.step(ranges=clear_ranges(front=0.1), reset=True)
+    assert result.rejected == ("reset_ignored",) and result.status.estop  # obstacle still there
+    result = loop.run(1.0, lambda k: {"ranges": clear_ranges(front=2.0)})
+    assert result.status.estop and result.command.is_stop()
+    result = loop.step(reset=True)
+    assert not result.status.estop
+
+
+def test_an_estop_decision_latches_until_reset() -> None:
+    loop = forward_loop()
+    result = loop.step(decisions=(decision(2, "EStop"),))
+    assert result.status.estop and result.command.is_stop()
+    result = loop.run(1.0, lambda k: {"decisions": (decision(3 + k, "Forward"),)})
+    assert result.status.estop and result.command.is_stop()
+    assert not loop.step(reset=True).status.estop
+
+
+def test_the_robot_slows_down_as_an_obstacle_approaches() -> None:
+    loop = forward_loop()
+    far = loop.run(1.0, lambda k: {"ranges": clear_ranges(front=3.0)}).command.vx
+    near = loop.run(1.0, lambda k: {"ranges": clear_ranges(front=0.5)}).command.vx
+    assert 0.0 < near < 0.5 * far
+
+
+@pytest.mark.parametrize(
+    ("mode", "silent", "stops"), [("any", "decision", False), ("any", "both", True), ("all", "scene", True)]
+)
+def test_deadman(mode: str, silent: str, stops: bool) -> None:
+    loop = forward_loop(deadman_mode=mode, deadman_s=1.0)
+
+    def inputs(k: int) -> dict[str, object]:
+        out: dict[str, object] = {"scene": silent not in ("scene", "both")}
+        if silent not in ("decision", "both"):
+            out["decisions"] = (decision(100 + k, "Forward"),)
+        return out
+
+    assert loop.run(0.9, inputs).command.vx > 0.0
+    result = loop.run(0.3, inputs)
+    assert result.command.is_stop() == stops
+    if stops:
+        assert "deadman" in result.status.reason
+        # inputs back: the interrupted Forward continues, no new decision needed
+        assert (
+            loop.run(1.0, lambda k: {"scene": True, "decisions": (decision(500 + k, "Forward"),)}).command.vx
+            > 0.0
+        )
+
+
+def test_a_required_service_without_its_token_stops_the_robot() -> None:
+    loop = Loop(Controller(settings(required_services=["matcher", "perception"])))
+    loop.step(decisions=(decision(1, "Forward"),), alive=frozenset({"perception"}))
+    result = loop.run(0.5, lambda k: {"decisions": (decision(2 + k, "Forward"),)})
+    assert result.command.is_stop() and "matcher" in result.status.reason
+    loop.step(alive=frozenset({"perception", "matcher"}))
+    assert loop.run(0.5, lambda k: {"decisions": (decision(20 + k, "Forward"),)}).command.vx > 0.0
+    result = loop.step(alive=frozenset({"perception"}))
+    assert result.command.is_stop()
+
+
+def test_range_timeout_stops_when_configured() -> None:
+    loop = Loop(Controller(settings(range_timeout_s=0.5)))
+    loop.step(decisions=(decision(1, "Forward"),))
+    assert loop.run(1.0, lambda k: {"ranges": clear_ranges()}).command.vx > 0.0
+    result = loop.run(0.7)  # the ultrasonic board went quiet
+    assert result.command.is_stop() and "ultrasonic" in result.status.reason
+
+
+def central_vp(k: int) -> dict[str, object]:
+    return {"front": FrontObservation(k, (candidate(1.0),))}
+
+
+@pytest.mark.parametrize(("behaviour", "moves"), [("stop", False), ("creep", True)])
+def test_a_turnover_stops_or_creeps(behaviour: str, moves: bool) -> None:
+    loop = Loop(Controller(settings(turnover_behaviour=behaviour, creep_speed_mps=0.1)))
+    loop.step(decisions=(decision(1, "Forward"),))
+    loop.run(1.0, central_vp)
+    loop.step(decisions=(decision(2, "Hold", turnover=True),), **central_vp(loop.k))
+    result = loop.run(1.0, central_vp)
+    assert (result.command.vx > 0.0) == moves
+    if moves:
+        assert result.command.vx <= 0.1 + 1e-9
+    loop.step(decisions=(decision(3, "Forward"),))  # System Two answered
+    assert loop.run(1.0, central_vp).command.vx > 0.1
+
+
+def test_creep_needs_a_straight_corridor() -> None:
+    loop = Loop(Controller(settings(turnover_behaviour="creep")))
+    loop.step(decisions=(decision(1, "Hold", turnover=True),))
+    result = loop.run(1.0, lambda k: {"front": FrontObservation(k, (candidate(30.0),))})
+    assert result.command.is_stop()
+
+
+# --------------------------------------------------------------------------- turns on a synthetic world
+
+
+def rotate_in_world(
+    action: str, vp_dirs_deg: list[float], slip: float = 1.0, seconds: float = 15.0
+) -> tuple[float, StepResult]:
+    """The robot turns in place; VPs lie at fixed world directions, seen within ±45°.
+
+    ``slip`` < 1: the base turns less than commanded, so the commanded-yaw integration is
+    wrong and only the VP tells the truth.
+    """
+    loop = Loop(Controller(settings()))
+    yaw = 0.0
+    loop.step(decisions=(decision(1, action),))
+    result = loop.last
+    assert result is not None
+    for k in range(int(seconds / DT)):
+        front = None
+        if k % 4 == 0:  # frames at 5 Hz
+            cands = []
+            for d in vp_dirs_deg:
+                bearing = math.degrees(
+                    math.atan2(math.sin(math.radians(d) - yaw), math.cos(math.radians(d) - yaw))
+                )
+                if abs(bearing) < 45.0:
+                    cands.append(candidate(bearing))
+            front = FrontObservation(k, tuple(cands))
+        result = loop.step(front=front)
+        yaw += result.command.wz * DT * slip
+        if result.status.state == "Hold":
+            break
+    return math.degrees(yaw), result
+
+
+@pytest.mark.parametrize("slip", [1.0, 0.93])
+def test_turn_back_lands_within_180_plus_minus_20_on_the_new_vp(slip: float) -> None:
+    yaw, result = rotate_in_world("TurnBack", [0.0, 180.0], slip=slip)
+    assert result.status.state == "Hold"
+    assert abs(yaw - 180.0) <= 20.0
+    assert abs(yaw - 180.0) <= 3.5  # and on the corridor's other end, not just near it
+    assert "aligned on VP" in loop_result_reason(result)
+
+
+def loop_result_reason(result: StepResult) -> str:
+    return result.status.reason
+
+
+@pytest.mark.parametrize(
+    ("action", "dirs", "expect"),
+    [("CW(90)", [0.0, -90.0, 90.0], -90.0), ("CCW(90)", [0.0, -90.0, 90.0], 90.0)],
+)
+def test_turns_align_on_the_vp_the_rule_picks(action: str, dirs: list[float], expect: float) -> None:
+    yaw, result = rotate_in_world(action, dirs, slip=0.95)
+    assert result.status.state == "Hold"
+    assert abs(yaw - expect) <= 3.5
+
+
+# --------------------------------------------------------------------------- limits, whatever comes in
+
+ACTION_TEXT = st.sampled_from(["Forward", "CW(90)", "CCW(30)", "TurnBack", "Hold", "Idle", "CW(170)"])
+
+
+@hsettings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(st.tuples(st.integers(0, 60), ACTION_TEXT), max_size=4),
+            st.lists(st.floats(-85.0, 85.0), max_size=3),
+            st.one_of(st.none(), st.floats(0.0, 5.0)),
+        ),
+        min_size=1,
+        max_size=60,
+    )
+)
+def test_the_robot_never_moves_faster_than_its_limits(steps: list) -> None:
+    controller = Controller(settings())
+    loop = Loop(controller)
+    previous = None
+    for decisions, bearings, front_range in steps:
+        result = loop.step(
+            decisions=tuple(decision(seq, a) for seq, a in decisions),
+            front=FrontObservation(loop.k, tuple(candidate(b) for b in bearings)),
+            ranges=None if front_range is None else RangeReading(stamp=0.0, ranges_m={"front": front_range}),
+        )
+        cmd = result.command
+        assert within_limits(cmd, controller.limits)  # type: ignore[arg-type]
+        assert cmd.ttl_s == controller.settings.cmd_ttl_s
+        if previous is not None and abs(cmd.vx) > abs(previous.vx):
+            assert abs(cmd.vx) - abs(previous.vx) <= controller.settings.max_accel_mps2 * DT + 1e-9
+        if front_range is not None and front_range < controller.settings.stop_distance_m:
+            assert cmd.is_stop()
+        previous = cmd
