@@ -105,3 +105,10 @@ def test_shipped_configs_validate() -> None:
     assert configs, "no deployment configs shipped"
     for path in configs:
         load_config(path, env={})
+
+
+def test_environment_scalars_keep_their_string_form_for_string_fields() -> None:
+    config = load_config(env={"IROS__CAMERA__GOAL_ROOM": "306", "IROS__MATCHER__THRESHOLD": "0.55"})
+    assert config.camera.goal_room == "306"
+    assert config.matcher.threshold == 0.55
+    assert load_config(env={"IROS__CAMERA__GOAL_ROOM": "null"}).camera.goal_room is None

@@ -155,7 +155,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_security(sub)
     for ep in importlib.metadata.entry_points(group="iros.cli"):
-        ep.load()(sub)
+        try:
+            register = ep.load()
+        except Exception as exc:  # a broken plugin must not take `iros health` down with it
+            print(f"iros: subcommands from {ep.value} unavailable: {exc}", file=sys.stderr)
+            continue
+        register(sub)
     return parser
 
 

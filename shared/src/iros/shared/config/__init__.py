@@ -172,10 +172,17 @@ def load_config(
 
 
 def _parse_env_value(raw: str) -> Any:
-    try:
-        return yaml.safe_load(raw) if raw.strip() else raw
-    except yaml.YAMLError:
-        return raw
+    """Lists and maps are YAML (``[a, b]``); scalars stay strings for pydantic to coerce, so
+    ``IROS__CAMERA__GOAL_ROOM=306`` stays the room "306" and ``...THRESHOLD=0.5`` a float."""
+    text = raw.strip()
+    if text in ("null", "~"):
+        return None
+    if text[:1] in ("[", "{"):
+        try:
+            return yaml.safe_load(text)
+        except yaml.YAMLError:
+            return raw
+    return raw
 
 
 def _set_path(data: dict[str, Any], parts: tuple[str, ...], value: Any) -> None:

@@ -22,7 +22,9 @@ class Pose:
     def moved(self, forward: float, left: float, turn: float) -> Pose:
         """This pose after a body-frame displacement (forward, left) and a turn."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return Pose(self.x + c * forward - s * left, self.y + s * forward + c * left, wrap_angle(self.yaw + turn))
+        return Pose(
+            self.x + c * forward - s * left, self.y + s * forward + c * left, wrap_angle(self.yaw + turn)
+        )
 
 
 def wrap_angle(angle: float) -> float:

@@ -57,11 +57,13 @@ class CorridorGraph:
         dx, dy = self.direction(place.a, place.b)
         return (ax + dx * place.s, ay + dy * place.s)
 
-    def locate(self, point: tuple[float, float]) -> Place | None:
-        """The corridor containing ``point`` (nearest centre line wins at junctions)."""
+    def locate(self, point: tuple[float, float], heading: float | None = None) -> Place | None:
+        """The corridor containing ``point``: at junctions, one running along ``heading`` (radians)
+        if there is one, else the nearest centre line."""
         half = self.width / 2.0
         best: tuple[float, Place] | None = None
         px, py = point
+        hx, hy = (math.cos(heading), math.sin(heading)) if heading is not None else (0.0, 0.0)
         for a, b in self.edges:
             ax, ay = self.nodes[a]
             dx, dy = self.direction(a, b)
@@ -71,7 +73,8 @@ class CorridorGraph:
             if not (-half - 1e-6 <= along <= length + half + 1e-6 and abs(lateral) <= half + 1e-6):
                 continue
             outside = max(0.0, -along, along - length)
-            score = abs(lateral) + outside
+            across = 0.0 if abs(dx * hx + dy * hy) > 0.7 or heading is None else self.width
+            score = abs(lateral) + outside + across
             place = Place(a, b, min(max(along, 0.0), length), lateral)
             if best is None or score < best[0]:
                 best = (score, place)

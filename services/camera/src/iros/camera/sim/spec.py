@@ -152,7 +152,9 @@ class BuildingSpec(_Strict):
                 (ax, ay), (bx, by) = self.nodes[item.corridor[0]], self.nodes[item.corridor[1]]
                 length = abs(ax - bx) + abs(ay - by)
                 if item.at > length:
-                    raise ValueError(f"{kind}[{i}] at={item.at:g} m is past the corridor's end ({length:g} m)")
+                    raise ValueError(
+                        f"{kind}[{i}] at={item.at:g} m is past the corridor's end ({length:g} m)"
+                    )
         for i, room in enumerate(self.rooms):
             if room.label in labels:
                 raise ValueError(f"rooms[{i}] label {room.label!r} is used twice")
