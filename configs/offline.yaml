@@ -10,6 +10,13 @@ log:
 up:
   router_listen: tcp/127.0.0.1:7447
   services: [camera, perception, reasoner, matcher, executor]
+camera:
+  source: sim
+  preset: tiny
+  goal_room: "306"
+  width: 320                 # closed loop on a 2-core CPU; the robot runs 640x480
+  height: 240
+  rate_hz: 5
 perception:
   encoder: patch_descriptor   # SigLIP needs weights: see deploy/fetch-models
   segmentation: sim_labels    # the simulator's ground-truth masks

@@ -1,0 +1,1 @@
+"""IROS-Nav evaluation: demo and lockstep evaluation harness."""

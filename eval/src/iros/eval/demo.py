@@ -1,0 +1,259 @@
+"""`iros demo`: drive the simulated robot to a room through every service, over Zenoh.
+
+It starts a router and each service as its own process (the code the containers run), the
+simulator as camera source and base, records the trip to MCAP, sends the goal, and follows
+the trip with a one-line progress display until arrival or the time limit. The run folder
+gets ``report.json``, ``trip.mcap``, ``route.png``, ``base.jsonl`` and ``services.log``.
+Exit 0 only on arrival.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from iros.shared.config import Config, ConfigError, load_config
+from iros.shared.messages import Decision, ExecutorState, Goal
+from iros.shared.runtime import Node, Received
+from iros.shared.stack import Stack
+from iros.shared.testing import free_port, spawn, stop_process
+
+SERVICES = ("camera", "perception", "reasoner", "matcher", "executor")
+ARRIVAL_RADIUS_M = 2.5  # ground truth: within this of the goal door counts as there
+
+
+@dataclass
+class Progress:
+    """What the demo knows of the trip: from decisions, executor state and the base log."""
+
+    started: float
+    decisions: Counter[str] = field(default_factory=Counter)
+    action: str = "-"
+    state: str = "starting"
+    pose: tuple[float, float, float] | None = None
+    distance_m: float | None = None
+    travelled_m: float = 0.0
+    collisions: int = 0
+    poses: list[tuple[float, float, float]] = field(default_factory=list)
+    decided_at: list[tuple[tuple[float, float, float], Decision]] = field(default_factory=list)
+    arrival: Decision | None = None
+
+    def line(self) -> str:
+        d = "?" if self.distance_m is None else f"{self.distance_m:5.1f} m"
+        s1, s2 = self.decisions["system1"], self.decisions["system2"]
+        other = sum(self.decisions.values()) - s1 - s2
+        return (
+            f"[{time.monotonic() - self.started:6.1f} s] to goal {d} | travelled {self.travelled_m:5.1f} m | "
+            f"decisions {sum(self.decisions.values()):3d} (S1 {s1}, S2 {s2}, other {other}) | "
+            f"action {self.action:<9} | {self.state}"
+        )
+
+
+class BaseLogTail:
+    """Follows the simulator's JSON-lines base log (pose, ground truth distance, collisions)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._offset = 0
+        self._partial = ""
+
+    def read(self) -> list[dict[str, Any]]:
+        if not self.path.exists():
+            return []
+        with self.path.open() as handle:
+            handle.seek(self._offset)
+            chunk = handle.read()
+            self._offset = handle.tell()
+        text = self._partial + chunk
+        lines = text.split("\n")
+        self._partial = lines.pop()
+        return [json.loads(line) for line in lines if line.strip()]
+
+
+def _apply_base_record(progress: Progress, record: dict[str, Any]) -> None:
+    if "x" in record:
+        progress.pose = (record["x"], record["y"], math.radians(record.get("yaw_deg", 0.0)))
+        progress.poses.append(progress.pose)
+    if "distance_to_goal" in record:
+        progress.distance_m = float(record["distance_to_goal"])
+    if "travelled_m" in record:
+        progress.travelled_m = float(record["travelled_m"])
+    if record.get("event") == "collision":
+        progress.collisions += 1
+
+
+def run_demo(config: Config, args: argparse.Namespace, out: IO[str]) -> int:
+    run_dir = Path(args.out or f"runs/demo-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    goal_room = args.goal or config.camera.goal_room or "306"
+    preset = args.preset or config.camera.preset
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    base_log = run_dir / "base.jsonl"
+    env = {
+        "IROS__CAMERA__SOURCE": "sim",
+        "IROS__CAMERA__PRESET": preset,
+        "IROS__CAMERA__GOAL_ROOM": goal_room,
+        "IROS__CAMERA__BASE_LOG": str(base_log),
+        "HF_HUB_OFFLINE": "1",
+    }
+    services_log = (run_dir / "services.log").open("w")
+    stack = Stack(SERVICES, endpoint, config_path=args.config, out=services_log, env=env)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    out.write(f"iros demo: preset {preset}, goal room {goal_room}, run folder {run_dir}\n")
+    client_config = config.model_copy(
+        update={"zenoh": config.zenoh.model_copy(update={"connect": [endpoint], "mode": "client"})}
+    )
+    progress = Progress(started=time.monotonic())
+    recorder = None
+    node: Node | None = None
+    arrived = False
+    try:
+        stack.start()
+        node = Node.open("demo", client_config, install_signals=False, setup_logs=False)
+        record_cfg = run_dir / "record.yaml"
+        record_cfg.write_text(
+            f"robot_id: {config.robot_id}\nzenoh:\n  connect: [{endpoint}]\n  mode: client\n"
+        )
+        recorder = spawn(
+            ["-m", "iros.shared.cli", "--config", str(record_cfg), "record", "--out", str(run_dir / "trip.mcap")],
+            log_path=run_dir / "record.log",
+        )
+        decisions = node.subscribe(node.keys.decision, Decision)
+        states = node.subscribe(node.keys.executor_state, ExecutorState)
+        goals = node.publisher(node.keys.goal, Goal)
+        if not _wait_for_services(node, stack, progress, out, stop, timeout=args.startup_timeout):
+            return 1
+        goal = Goal(id=f"demo-{int(time.time())}", text=f"go to room {goal_room}", destination_text=goal_room,
+                    stamp=time.time())
+        goals.put(goal)
+        out.write(f"goal sent: {goal.text!r}\n")
+        tail = BaseLogTail(base_log)
+        deadline = time.monotonic() + args.time_limit
+        last_print = 0.0
+        tty = out.isatty()
+        while not stop.is_set() and time.monotonic() < deadline:
+            event = node.next_event(0.1)
+            if isinstance(event, Received) and event.inbox is decisions:
+                decision: Decision = event.message
+                progress.decisions[decision.source] += 1
+                progress.action = str(decision.action)
+                if progress.pose is not None:
+                    progress.decided_at.append((progress.pose, decision))
+                if decision.source == "arrival":
+                    progress.arrival = decision
+            elif isinstance(event, Received) and event.inbox is states:
+                progress.state = event.message.state
+            for record in tail.read():
+                _apply_base_record(progress, record)
+            exited = stack.poll()
+            if exited:
+                out.write(f"\nservice exited: {exited}\n")
+                break
+            now = time.monotonic()
+            if now - last_print >= (0.2 if tty else 5.0):
+                out.write(("\r" if tty else "") + progress.line() + ("" if tty else "\n"))
+                out.flush()
+                last_print = now
+            if progress.arrival is not None and progress.distance_m is not None:
+                arrived = progress.distance_m <= ARRIVAL_RADIUS_M
+                break
+        out.write(("\n" if tty else "") + progress.line() + "\n")
+    finally:
+        if node is not None:
+            node.close()
+        if recorder is not None:
+            recorder.send_signal(signal.SIGINT)
+            stop_process(recorder, timeout=10.0)
+        codes = stack.stop()
+        services_log.close()
+    report = _report(progress, arrived, goal_room, preset, args, codes, run_dir)
+    (run_dir / "report.json").write_text(json.dumps(report, indent=2))
+    _plot(preset, config, progress, goal_room, run_dir / "route.png", out)
+    verdict = "ARRIVED" if arrived else "did not arrive"
+    out.write(f"{verdict}: report {run_dir / 'report.json'}, route {run_dir / 'route.png'}\n")
+    return 0 if arrived else 1
+
+
+def _wait_for_services(
+    node: Node, stack: Stack, progress: Progress, out: IO[str], stop: threading.Event, timeout: float
+) -> bool:
+    deadline = time.monotonic() + timeout
+    missing: set[str] = set(SERVICES)
+    while time.monotonic() < deadline and not stop.is_set():
+        replies = node.session.liveliness().get(node.keys.health_all, timeout=0.5)
+        alive = {node.keys.service_of_health_key(str(r.ok.key_expr)) for r in replies if r.ok is not None}
+        missing = set(SERVICES) - alive
+        if not missing:
+            out.write(f"all services alive after {time.monotonic() - progress.started:.1f} s\n")
+            return True
+        if stack.poll():
+            break
+        time.sleep(0.3)
+    out.write(f"services not alive: {sorted(missing)}; see services.log\n")
+    return False
+
+
+def _report(
+    progress: Progress, arrived: bool, goal_room: str, preset: str, args: argparse.Namespace,
+    codes: dict[str, int], run_dir: Path,
+) -> dict[str, Any]:
+    latencies = [d.latency_ms for _, d in progress.decided_at]
+    return {
+        "arrived": arrived,
+        "preset": preset,
+        "goal_room": goal_room,
+        "wall_time_s": round(time.monotonic() - progress.started, 2),
+        "time_limit_s": args.time_limit,
+        "distance_to_goal_m": progress.distance_m,
+        "travelled_m": progress.travelled_m,
+        "collisions": progress.collisions,
+        "decisions": dict(progress.decisions),
+        "arrival_decision": progress.arrival.model_dump(mode="json") if progress.arrival else None,
+        "decision_latency_ms": {
+            "median": sorted(latencies)[len(latencies) // 2] if latencies else None,
+            "max": max(latencies) if latencies else None,
+        },
+        "service_exit_codes": codes,
+        "files": sorted(p.name for p in run_dir.iterdir()),
+    }
+
+
+def _plot(preset: str, config: Config, progress: Progress, goal_room: str, path: Path, out: IO[str]) -> None:
+    from iros.camera.sim.world import Pose
+    from iros.camera.world_setup import building_from
+    from iros.eval.plots import route_plot
+
+    building = building_from(config.camera.model_copy(update={"preset": preset, "goal_room": goal_room}))
+    poses = [Pose(*p) for p in progress.poses]
+    decisions = [(Pose(*p), d) for p, d in progress.decided_at]
+    route_plot(building, poses, decisions, path, title=f"iros demo: {preset}, room {goal_room}")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    try:
+        config = load_config(args.config)
+    except ConfigError as exc:
+        print(f"iros: {exc}", file=sys.stderr)
+        return 2
+    return run_demo(config, args, sys.stdout)
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("demo", help="drive the simulated robot to a room through every service")
+    p.add_argument("--preset", help="building preset (default: camera.preset)")
+    p.add_argument("--goal", help="room to go to (default: camera.goal_room, else 306)")
+    p.add_argument("--time-limit", type=float, default=600.0, help="seconds of trip before giving up")
+    p.add_argument("--startup-timeout", type=float, default=180.0, help="seconds for every service to come up")
+    p.add_argument("--out", help="run folder (default: runs/demo-DATE)")
+    p.set_defaults(func=cmd_demo)
