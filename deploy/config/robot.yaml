@@ -15,6 +15,7 @@ perception:
   segmentation: segformer
   segmentation_model: { path: /models/segformer-b0-finetuned-ade-512-512, dtype: float16, device: cuda }
   ocr: doctr
+  ocr_model: { path: /models/doctr, device: cuda }
 reasoner:
   backend: gemma3
   model: { path: /models/gemma-3-4b-it, dtype: bfloat16, device: cuda }

@@ -16,6 +16,7 @@ Both take a batch of images (the three cameras) in one call.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -172,7 +173,6 @@ class SiglipEncoder:
     @classmethod
     def load(cls, ref: ModelRef, what: str = "perception.encoder_model") -> SiglipEncoder:
         """Load from ``ref`` (local dir or HF cache); ModelNotFound names the fix."""
-        import torch
         from transformers import AutoConfig, AutoImageProcessor, AutoTokenizer, SiglipModel, SiglipVisionModel
 
         directory = resolve_model_dir(ref, what)
@@ -196,7 +196,6 @@ class SiglipEncoder:
             except (OSError, ValueError, ImportError):
                 tokenizer = None  # no text side: goal similarity is unavailable, KFC still works
         model.eval().to(device)
-        torch.set_grad_enabled(False)
         return cls(model, processor, tokenizer, device, dtype)
 
     def _vision(self) -> Any:
@@ -211,7 +210,7 @@ class SiglipEncoder:
             out = self._vision()(pixel_values=pixels)
         hidden = out.last_hidden_state.float().cpu().numpy()  # [B, P, D], no CLS in SigLIP
         pooled = out.pooler_output.float().cpu().numpy()
-        side = int(round(np.sqrt(hidden.shape[1])))
+        side = math.isqrt(hidden.shape[1])
         return [
             Encoding(patches=_unit_rows(hidden[i]), pooled=_unit_rows(pooled[i]), grid=(side, side))
             for i in range(hidden.shape[0])

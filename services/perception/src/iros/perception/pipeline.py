@@ -1,0 +1,279 @@
+"""System One's per-frame-set perception: FrameSet -> GateScore (+ SceneDescription on key frames).
+
+Every frame set: decode and check the cameras, encode them (three cameras in one batch),
+Key Frame Compare against the last key frame. On a key frame only: segmentation and OCR
+run concurrently (two worker threads; both release the GIL in torch/onnxruntime), then
+vanishing points and zones per camera, then the description with per-stage latency.
+
+Bad input never raises: a corrupt JPEG, a frame whose size disagrees with its metadata, a
+missing camera or a black frame is left out and described in the notes (and as a problem
+code the service counts); with no usable camera the frame set is skipped and the last key
+frame is kept. The clock is injected, so the core has no clock of its own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+import cv2
+import numpy as np
+
+from iros.perception.describe import describe
+from iros.perception.encoders import Encoding, ImageEncoder
+from iros.perception.kfc import compare
+from iros.perception.ocr import OcrReader, TextDetection
+from iros.perception.segmentation import Segmenter
+from iros.perception.vanishing import VanishingPoint, VpSettings, vanishing_point
+from iros.perception.zones import ZoneSettings, locate, spatial_facts
+from iros.shared import ade20k
+from iros.shared.config.perception import PerceptionSettings
+from iros.shared.images import ImageDecodeError, decode_jpeg
+from iros.shared.messages import (
+    CAMERA_NAMES,
+    CameraImage,
+    CameraName,
+    FrameSet,
+    GateScore,
+    OcrText,
+    SceneDescription,
+    SpatialFact,
+)
+
+T = TypeVar("T")
+Clock = Callable[[], float]
+
+
+@dataclass(frozen=True)
+class Result:
+    """What one frame set gave: the gate (None when skipped), a scene on key frames."""
+
+    gate: GateScore | None
+    scene: SceneDescription | None = None
+    skipped: str | None = None  # reason code when nothing could be computed
+    notes: tuple[str, ...] = ()
+    problems: tuple[str, ...] = ()  # reason codes for the service's counters
+
+
+@dataclass
+class _Usable:
+    names: list[CameraName] = field(default_factory=list)
+    images: list[np.ndarray] = field(default_factory=list)
+    cameras: list[CameraImage] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+
+
+class Perception:
+    """The pure core the service wraps; holds only the last key frame and the backends."""
+
+    def __init__(
+        self,
+        encoder: ImageEncoder,
+        segmenter: Segmenter,
+        ocr: OcrReader,
+        settings: PerceptionSettings,
+        clock: Clock,
+        names: dict[int, str] | None = None,
+    ) -> None:
+        self.encoder = encoder
+        self.segmenter = segmenter
+        self.ocr = ocr
+        self.settings = settings
+        self.clock = clock
+        self.names = names if names is not None else getattr(segmenter, "names", ade20k.NAMES)
+        self.key_frame: dict[CameraName, Encoding] | None = None
+        self.vp_settings = VpSettings(min_inliers=settings.vp_min_inliers, inlier_deg=settings.vp_inlier_deg)
+        self.zone_settings = ZoneSettings(
+            front_box=settings.zone_front_box,
+            immediate_fraction=settings.zone_immediate_fraction,
+            min_coverage=settings.zone_min_coverage,
+        )
+        self._pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="perception")
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True)
+
+    # -- input checks
+
+    def _usable(self, frames: FrameSet) -> _Usable:
+        out = _Usable()
+        for name in CAMERA_NAMES:
+            camera = frames.camera(name)
+            if camera is None:
+                out.notes.append(f"{name} camera missing from the frame set")
+                out.problems.append("missing_camera")
+                continue
+            try:
+                rgb = decode_jpeg(camera.data)
+            except ImageDecodeError as exc:
+                out.notes.append(f"{name} camera: corrupt JPEG ({exc}); left out")
+                out.problems.append("corrupt_jpeg")
+                continue
+            if rgb.shape[:2] != (camera.height, camera.width):
+                out.notes.append(
+                    f"{name} camera: JPEG is {rgb.shape[1]}x{rgb.shape[0]} but the metadata says "
+                    f"{camera.width}x{camera.height}; left out"
+                )
+                out.problems.append("wrong_size")
+                continue
+            level = float(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).mean())
+            if level < self.settings.black_level:
+                out.notes.append(f"{name} camera: black frame (mean grey {level:.1f}); left out")
+                out.problems.append("black_frame")
+                continue
+            out.names.append(name)
+            out.images.append(rgb)
+            out.cameras.append(camera)
+        return out
+
+    # -- the per-frame-set function
+
+    def process(self, frames: FrameSet, goal_text: str | None = None) -> Result:
+        started = self.clock()
+        usable = self._usable(frames)
+        if not usable.names:
+            return Result(None, None, "no_usable_camera", tuple(usable.notes), tuple(usable.problems))
+        latency: dict[str, float] = {}
+
+        t0 = self.clock()
+        if self.settings.batch_cameras:
+            encodings = self.encoder.encode(usable.images)
+        else:
+            encodings = [self.encoder.encode([image])[0] for image in usable.images]
+        current = dict(zip(usable.names, encodings, strict=True))
+        t1 = self.clock()
+        latency["encoder"] = (t1 - t0) * 1000.0
+        kfc = compare(
+            current,
+            self.key_frame,
+            threshold=self.settings.kfc_threshold,
+            method=self.settings.kfc_method,
+            combine=self.settings.kfc_combine,
+            centre=self.settings.kfc_centre,
+            shift_tolerance=self.settings.kfc_shift_tolerance,
+        )
+        latency["kfc"] = (self.clock() - t1) * 1000.0
+        gate = GateScore(
+            seq=frames.seq,
+            stamp=frames.stamp,
+            per_camera={k: float(np.clip(v, -1.0, 1.0)) for k, v in kfc.per_camera.items()},
+            combined=float(np.clip(kfc.combined, -1.0, 1.0)),
+            threshold=self.settings.kfc_threshold,
+            is_key=kfc.is_key,
+            method=self.settings.kfc_method,
+        )
+        if not kfc.is_key:
+            return Result(gate, None, None, tuple(usable.notes), tuple(usable.problems))
+        # Cameras missing now keep their older key encoding, so they compare next time.
+        self.key_frame = {**(self.key_frame or {}), **current}
+        scene = self._describe_key_frame(frames, usable, encodings, goal_text, latency, started)
+        return Result(gate, scene, None, tuple(scene.notes), tuple(usable.problems))
+
+    # -- key frames
+
+    def _run(self, jobs: Sequence[Callable[[], Any]]) -> list[Any]:
+        if self.settings.parallel_stages and len(jobs) > 1:
+            futures = [self._pool.submit(job) for job in jobs]
+            return [f.result() for f in futures]
+        return [job() for job in jobs]
+
+    def _timed(self, fn: Callable[[], T]) -> tuple[T, float]:
+        t = self.clock()
+        value = fn()
+        return value, (self.clock() - t) * 1000.0
+
+    def _segment_and_zone(
+        self, usable: _Usable
+    ) -> tuple[list[SpatialFact], dict[CameraName, VanishingPoint], list[str], list[str], float, float]:
+        notes: list[str] = []
+        problems: list[str] = []
+        try:
+            if self.settings.batch_cameras:
+                masks, seg_ms = self._timed(lambda: self.segmenter.segment(usable.images, usable.cameras))
+            else:
+                masks, seg_ms = self._timed(
+                    lambda: [
+                        self.segmenter.segment([i], [c])[0]
+                        for i, c in zip(usable.images, usable.cameras, strict=True)
+                    ]
+                )
+        except Exception as exc:  # a model failing on one frame set must not stop the robot
+            masks, seg_ms = [None] * len(usable.images), 0.0
+            notes.append(f"segmentation failed ({type(exc).__name__}: {exc})")
+            problems.append("segmentation_error")
+        t = self.clock()
+        facts: list[SpatialFact] = []
+        vps: dict[CameraName, VanishingPoint] = {}
+        for name, image, mask in zip(usable.names, usable.images, masks, strict=True):
+            if mask is None:
+                notes.append(f"{name} camera: no {self.segmenter.name} mask; no spatial facts")
+                problems.append("no_segmentation")
+            vp = vanishing_point(image, mask, self.vp_settings)
+            vps[name] = vp
+            if vp.source == "floor":
+                notes.append(f"{name} camera: no vanishing lines; corridor centre from the floor mask")
+                problems.append("no_vp_lines")
+            elif vp.source == "centre":
+                notes.append(
+                    f"{name} camera: no vanishing point (no lines, no floor); zones around the centre"
+                )
+                problems.append("no_vp_lines")
+            if mask is not None:
+                facts += spatial_facts(mask, name, (vp.x, vp.y), self.zone_settings, self.names)
+        return facts, vps, notes, problems, seg_ms, (self.clock() - t) * 1000.0
+
+    def _read_text(self, usable: _Usable) -> tuple[list[list[TextDetection]], list[str], float]:
+        try:
+            if self.settings.batch_cameras:
+                found, ms = self._timed(lambda: self.ocr.read(usable.images))
+            else:
+                found, ms = self._timed(lambda: [self.ocr.read([i])[0] for i in usable.images])
+            return found, [], ms
+        except Exception as exc:  # as above: degrade to no text, say so
+            return [[] for _ in usable.images], [f"ocr failed ({type(exc).__name__}: {exc})"], 0.0
+
+    def _describe_key_frame(
+        self,
+        frames: FrameSet,
+        usable: _Usable,
+        encodings: list[Encoding],
+        goal_text: str | None,
+        latency: dict[str, float],
+        started: float,
+    ) -> SceneDescription:
+        (facts, vps, seg_notes, seg_problems, seg_ms, zone_ms), (found, ocr_notes, ocr_ms) = self._run(
+            [lambda: self._segment_and_zone(usable), lambda: self._read_text(usable)]
+        )
+        usable.problems += seg_problems + (["ocr_error"] if ocr_notes else [])
+        latency.update(segmentation=seg_ms, vp_zones=zone_ms, ocr=ocr_ms)
+        t = self.clock()
+        texts: list[OcrText] = []
+        for name, image, detections in zip(usable.names, usable.images, found, strict=True):
+            h, w = image.shape[:2]
+            vp = vps[name]
+            for d in detections:
+                cx, cy = (d.box[0] + d.box[2]) / 2.0 * w, (d.box[1] + d.box[3]) / 2.0 * h
+                side, region = locate(cx, cy, h, w, (vp.x, vp.y), self.zone_settings)
+                texts.append(
+                    OcrText(
+                        text=d.text, camera=name, box=d.box, confidence=d.confidence, side=side, region=region
+                    )
+                )
+        similarity = None
+        if goal_text:
+            similarity = self.encoder.goal_similarity(encodings, goal_text)
+        latency["description"] = (self.clock() - t) * 1000.0
+        latency["total"] = (self.clock() - started) * 1000.0
+        return describe(
+            seq=frames.seq,
+            stamp=frames.stamp,
+            facts=facts,
+            texts=texts,
+            vanishing_points={name: (vp.x, vp.y) for name, vp in vps.items()},
+            goal_similarity=similarity,
+            latency_ms=latency,
+            notes=usable.notes + seg_notes + ocr_notes,
+        )

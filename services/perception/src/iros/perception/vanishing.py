@@ -1,0 +1,173 @@
+"""The dominant vanishing point of a corridor view (paper §4.1.2).
+
+Line segments come from OpenCV's LSD when this build has it (HoughLinesP on Canny edges
+otherwise); every pair of long, oblique segments proposes an intersection, and the
+proposal whose direction agrees with the most segment length wins (exhaustive pairs over
+the longest segments: deterministic, no random sampling). The winner is refined by
+weighted least squares over its inliers. With too few lines — a bare wall, a black frame —
+the corridor centre is taken from the segmentation's floor mask instead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from iros.shared import ade20k
+
+
+@dataclass(frozen=True)
+class VanishingPoint:
+    x: float
+    y: float
+    source: Literal["lines", "floor", "centre"]
+    inliers: int = 0
+    support: float = 0.0  # share of the oblique segments' length that points at it
+
+
+@dataclass(frozen=True)
+class VpSettings:
+    min_length: float = 0.04  # segments shorter than this fraction of the diagonal are noise
+    max_segments: int = 60  # longest segments used for proposals (pairs grow quadratically)
+    inlier_deg: float = 2.0  # a segment supports a VP if it points at it within this angle
+    min_inliers: int = 4
+    min_support: float = 0.2
+    vertical_deg: float = 10.0  # near-vertical lines meet at infinity for a level camera
+    horizontal_deg: float = 10.0  # near-horizontal ones run across the corridor (tiles, lintels)
+    prior_scale: float = 1.5  # proposals farther than this many widths from the centre count less
+    max_offset: float = 2.5  # a VP this many image widths/heights off-centre is rejected
+
+
+def _detector() -> cv2.LineSegmentDetector | None:
+    try:
+        return cv2.createLineSegmentDetector()
+    except (AttributeError, cv2.error):  # some OpenCV builds ship without LSD
+        return None
+
+
+_LSD = _detector()
+
+
+def line_segments(gray: np.ndarray) -> np.ndarray:
+    """Segments as [N, 4] float32 (x0, y0, x1, y1)."""
+    if _LSD is not None:
+        lines = _LSD.detect(gray)[0]
+    else:
+        edges = cv2.Canny(gray, 50, 150)
+        diag = math.hypot(*gray.shape[:2])
+        lines = cv2.HoughLinesP(edges, 1, np.pi / 360, 30, minLineLength=diag * 0.04, maxLineGap=3)
+    if lines is None:
+        return np.zeros((0, 4), np.float32)
+    return lines.reshape(-1, 4).astype(np.float32)
+
+
+def _oblique(segments: np.ndarray, settings: VpSettings, diag: float) -> np.ndarray:
+    d = segments[:, 2:] - segments[:, :2]
+    length = np.hypot(d[:, 0], d[:, 1])
+    angle = np.degrees(np.arctan2(np.abs(d[:, 1]), np.abs(d[:, 0])))  # 0 horizontal, 90 vertical
+    keep = (
+        (length >= settings.min_length * diag)
+        & (angle <= 90.0 - settings.vertical_deg)
+        & (angle >= settings.horizontal_deg)
+    )
+    kept = segments[keep]
+    order = np.argsort(-length[keep], kind="stable")
+    return kept[order[: settings.max_segments]]
+
+
+def _agreement(segments: np.ndarray, points: np.ndarray, inlier_deg: float) -> np.ndarray:
+    """[K, N] bool: segment n points at candidate k within ``inlier_deg``."""
+    mid = (segments[:, :2] + segments[:, 2:]) / 2.0
+    d = segments[:, 2:] - segments[:, :2]
+    d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    to = points[:, None, :] - mid[None, :, :]
+    to_norm = np.linalg.norm(to, axis=2)
+    cos = np.abs((to * d[None]).sum(axis=2)) / np.maximum(to_norm, 1e-9)
+    return cos >= math.cos(math.radians(inlier_deg))
+
+
+def _refine(segments: np.ndarray, weights: np.ndarray) -> np.ndarray | None:
+    """Point minimising the weighted squared distance to the segments' lines."""
+    d = segments[:, 2:] - segments[:, :2]
+    n = np.stack([-d[:, 1], d[:, 0]], axis=1)
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+    c = (n * segments[:, :2]).sum(axis=1)
+    a = (n * weights[:, None]).T @ n
+    b = (n * weights[:, None]).T @ c
+    if abs(np.linalg.det(a)) < 1e-9:
+        return None
+    return np.linalg.solve(a, b)
+
+
+def detect_from_lines(gray: np.ndarray, settings: VpSettings = VpSettings()) -> VanishingPoint | None:
+    """The VP most segment length agrees with, or None when the lines do not say."""
+    h, w = gray.shape[:2]
+    diag = math.hypot(w, h)
+    segs = _oblique(line_segments(gray), settings, diag)
+    if len(segs) < max(2, settings.min_inliers):
+        return None
+    lengths = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    homog = np.cross(
+        np.concatenate([segs[:, :2], np.ones((len(segs), 1), np.float32)], axis=1),
+        np.concatenate([segs[:, 2:], np.ones((len(segs), 1), np.float32)], axis=1),
+    )
+    i, j = np.triu_indices(len(segs), k=1)
+    points_h = np.cross(homog[i], homog[j])
+    ok = np.abs(points_h[:, 2]) > 1e-9
+    points = points_h[ok, :2] / points_h[ok, 2:3]
+    inside = (np.abs(points[:, 0] - w / 2) <= settings.max_offset * w) & (
+        np.abs(points[:, 1] - h / 2) <= settings.max_offset * h
+    )
+    points = points[inside]
+    if not len(points):
+        return None
+    agree = _agreement(segs, points, settings.inlier_deg)
+    scores = agree.astype(np.float64) @ lengths
+    # The corridor's VP is near the view; lines across a slightly turned corridor meet far
+    # off to the side and, with many floor tiles, can out-vote it without this prior.
+    offset = np.hypot(points[:, 0] - w / 2, points[:, 1] - h / 2) / (settings.prior_scale * w)
+    best = int(np.argmax(scores / (1.0 + offset**2)))
+    inliers = agree[best]
+    refined = _refine(segs[inliers], lengths[inliers])
+    point = points[best]
+    # Keep the least-squares refinement only if it does not lose support.
+    if (
+        refined is not None
+        and _agreement(segs, refined[None], settings.inlier_deg)[0].astype(float) @ lengths >= scores[best]
+    ):
+        point = refined
+    support = float(scores[best] / lengths.sum())
+    count = int(inliers.sum())
+    if count < settings.min_inliers or support < settings.min_support:
+        return None
+    return VanishingPoint(float(point[0]), float(point[1]), "lines", count, support)
+
+
+def floor_centre(
+    labels: np.ndarray, floor_id: int = ade20k.FLOOR, band: float = 0.05
+) -> VanishingPoint | None:
+    """Where the floor ends far away: the centre of its topmost band of rows."""
+    ys, xs = np.nonzero(labels == floor_id)
+    if len(ys) < 0.002 * labels.size:
+        return None
+    top = float(np.percentile(ys, 1))
+    near_top = ys <= top + band * labels.shape[0]
+    return VanishingPoint(float(np.median(xs[near_top])), top, "floor")
+
+
+def vanishing_point(
+    rgb: np.ndarray, labels: np.ndarray | None, settings: VpSettings = VpSettings()
+) -> VanishingPoint:
+    """Lines first, then the floor mask, then the image centre (always an answer)."""
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) if rgb.ndim == 3 else rgb
+    found = detect_from_lines(gray, settings)
+    if found is None and labels is not None:
+        found = floor_centre(labels)
+    if found is None:
+        h, w = gray.shape[:2]
+        found = VanishingPoint(w / 2.0, h / 2.0, "centre")
+    return found
