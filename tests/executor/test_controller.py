@@ -244,6 +244,18 @@ def test_a_turnover_stops_or_creeps(behaviour: str, moves: bool) -> None:
     assert loop.run(1.0, central_vp).command.vx > 0.1
 
 
+def test_system_twos_answer_for_the_turnovers_own_frame_is_executed_not_a_duplicate() -> None:
+    # The matcher publishes Hold(turnover) for frame 2, then System Two's answer for frame 2.
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(2, "Hold", turnover=True),), **central_vp(loop.k))
+    assert loop.run(0.5, central_vp).command.is_stop()
+    result = loop.step(decisions=(decision(2, "Forward"),), **central_vp(loop.k))
+    assert "duplicate" not in result.rejected
+    assert loop.run(1.0, central_vp).command.vx > 0.1
+    again = loop.step(decisions=(decision(2, "Forward"),), **central_vp(loop.k))
+    assert "duplicate" in again.rejected  # the same answer twice is still a duplicate
+
+
 def test_creep_needs_a_straight_corridor() -> None:
     loop = Loop(Controller(settings(turnover_behaviour="creep")))
     loop.step(decisions=(decision(1, "Hold", turnover=True),))

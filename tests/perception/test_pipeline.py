@@ -166,3 +166,25 @@ def test_camera_image_validation_still_guards_the_message() -> None:
         CameraImage.model_validate(
             {**frame_set(straight_corridor(), 0.0).cameras[0].model_dump(), "data": b"PNG!!"}
         )
+
+
+def test_a_standing_robot_is_re_described_after_the_max_interval_and_a_new_trip_starts_key() -> None:
+    perception = _perception(kfc_max_interval_s=4.0)
+    view = straight_corridor()
+    stamps = [0.0, 1.0, 2.0, 3.9, 4.0, 5.0, 8.1]
+    keys = []
+    for seq, stamp in enumerate(stamps):
+        frames = frame_set(view, 5.0, seq=seq).model_copy(update={"stamp": 100.0 + stamp})
+        keys.append(perception.process(frames).gate.is_key)
+    # identical frames are never key by similarity; only the first and the 4 s refreshes are
+    assert keys == [True, False, False, False, True, False, True]
+    perception.reset()
+    assert perception.process(frame_set(view, 5.0, seq=9).model_copy(update={"stamp": 108.2})).gate.is_key
+    never = _perception(kfc_max_interval_s=0.0)
+    flags = [
+        never.process(frame_set(view, 5.0, seq=s).model_copy(update={"stamp": 100.0 + 10 * s})).gate.is_key
+        for s in range(3)
+    ]
+    assert flags == [True, False, False]
+    perception.close()
+    never.close()

@@ -56,7 +56,11 @@ class SentenceTransformerEmbedder:
 
     @property
     def dimension(self) -> int:
-        return int(self._model.get_sentence_embedding_dimension() or 0)
+        # Renamed in sentence-transformers 6; the old name still works on 3-5.
+        getter = getattr(self._model, "get_embedding_dimension", None) or (
+            self._model.get_sentence_embedding_dimension
+        )
+        return int(getter() or 0)
 
     def embed(self, texts: Sequence[str]) -> np.ndarray:
         if not texts:

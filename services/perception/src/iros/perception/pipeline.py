@@ -85,6 +85,7 @@ class Perception:
         self.clock = clock
         self.names = names if names is not None else getattr(segmenter, "names", ade20k.NAMES)
         self.key_frame: dict[CameraName, Encoding] | None = None
+        self.key_stamp: float | None = None
         self.vp_settings = VpSettings(min_inliers=settings.vp_min_inliers, inlier_deg=settings.vp_inlier_deg)
         self.zone_settings = ZoneSettings(
             front_box=settings.zone_front_box,
@@ -95,6 +96,11 @@ class Perception:
 
     def close(self) -> None:
         self._pool.shutdown(wait=True)
+
+    def reset(self) -> None:
+        """Forget the last key frame: the next usable frame set is key (a new trip starts)."""
+        self.key_frame = None
+        self.key_stamp = None
 
     # -- input checks
 
@@ -156,19 +162,23 @@ class Perception:
             shift_tolerance=self.settings.kfc_shift_tolerance,
         )
         latency["kfc"] = (self.clock() - t1) * 1000.0
+        interval = self.settings.kfc_max_interval_s
+        refresh = interval > 0 and self.key_stamp is not None and frames.stamp - self.key_stamp >= interval
+        is_key = kfc.is_key or refresh
         gate = GateScore(
             seq=frames.seq,
             stamp=frames.stamp,
             per_camera={k: float(np.clip(v, -1.0, 1.0)) for k, v in kfc.per_camera.items()},
             combined=float(np.clip(kfc.combined, -1.0, 1.0)),
             threshold=self.settings.kfc_threshold,
-            is_key=kfc.is_key,
+            is_key=is_key,
             method=self.settings.kfc_method,
         )
-        if not kfc.is_key:
+        if not is_key:
             return Result(gate, None, None, tuple(usable.notes), tuple(usable.problems))
         # Cameras missing now keep their older key encoding, so they compare next time.
         self.key_frame = {**(self.key_frame or {}), **current}
+        self.key_stamp = frames.stamp
         scene = self._describe_key_frame(frames, usable, encodings, goal_text, latency, started)
         return Result(gate, scene, None, tuple(scene.notes), tuple(usable.problems))
 

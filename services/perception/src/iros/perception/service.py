@@ -38,6 +38,7 @@ def serve(node: Node, perception: Perception) -> None:
         if event.inbox is goals:
             goal: Goal = event.message
             goal_text = goal.text
+            perception.reset()  # a new trip: its first frame set is key, so the matcher can decide
             node.counters["goals"] += 1
             node.log.info("goal %s: %r", goal.id, goal.text)
             continue

@@ -38,9 +38,11 @@ class MatcherSettings(Settings):
         "description needed to arrive (paper: 80 %)",
     )
     arrival_cameras: list[CameraName] = Field(
-        default_factory=lambda: ["front"],
+        default_factory=lambda: ["left", "front", "right"],
         description="with the offline encoder (no similarity), the destination text must be "
-        "read on one of these cameras",
+        "read on one of these cameras; all three by default, because a door plate is on a side "
+        "wall and, in the simulator's export, the side camera reads it at the door while the "
+        "front camera does not (front only: the robot drives past its goal)",
     )
     arrival_region: Region | None = Field(
         default="immediate",

@@ -16,6 +16,12 @@ class PerceptionSettings(Settings):
         description="Key Frame Compare: a frame set is key when its similarity to the last "
         "key frame falls below this (paper: 45 %)",
     )
+    kfc_max_interval_s: float = Field(
+        default=4.0,
+        ge=0.0,
+        description="a frame set is also key when the last key frame is this old (frame stamps), so "
+        "a robot standing still (holding, thinking) is re-described; 0 turns it off",
+    )
     kfc_method: Literal["patch", "pooled"] = Field(
         default="patch", description="patch-wise (the paper's) or pooled-embedding baseline"
     )

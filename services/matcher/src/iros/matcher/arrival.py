@@ -1,0 +1,106 @@
+"""Destination Arrival Checking (paper §4.1.3): goal-view similarity AND the destination text.
+
+The paper declares arrival when the vision-text similarity of the current view and the
+Goal Description exceeds 80 % and OCR reads the Destination Text. Similarity without the
+text is never arrival (a corridor that looks like "the door of room 306" is not room 306).
+With the offline encoder there is no vision-text similarity (``goal_similarity`` is None),
+so arrival rests on the text alone plus where it was read: close by (immediate) and on the
+configured cameras (``matcher.arrival_cameras``), which the decision's reason says.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from iros.matcher.conditions import normalise_text
+from iros.shared.messages import CameraName, OcrText, Region, SceneDescription
+
+_DESTINATION = re.compile(
+    r"\b(?:room|office|door|lab|suite|unit|apartment|flat)\s*(?:no\.?|number|#)?\s*([A-Za-z]?\d{1,5}[A-Za-z]?)\b",
+    re.IGNORECASE,
+)
+_ANY_NUMBER = re.compile(r"\b[A-Za-z]?\d{2,5}[A-Za-z]?\b")
+
+
+def destination_from_goal(text: str) -> str | None:
+    """'go to room 306' -> '306'; the first room-number-like token otherwise; None if none."""
+    match = _DESTINATION.search(text) or _ANY_NUMBER.search(text)
+    if match is None:
+        return None
+    return match[1] if match.re is _DESTINATION else match[0]
+
+
+def text_contains(read: str, destination: str) -> bool:
+    """Whether OCR text ``read`` shows ``destination`` as a whole token ('Room 306' yes, '3061' no)."""
+    wanted = normalise_text(destination)
+    if not wanted:
+        return False
+    spaced = f" {normalise_text(read).replace('-', ' - ')} "
+    return f" {wanted.replace('-', ' - ')} " in spaced
+
+
+@dataclass(frozen=True)
+class ArrivalCheck:
+    arrived: bool
+    reason: str
+    text: OcrText | None  # the OCR reading of the destination text, if any
+    similarity: float | None
+
+
+def check_arrival(
+    scene: SceneDescription,
+    destination_text: str | None,
+    *,
+    threshold: float,
+    offline_cameras: Sequence[CameraName] = ("left", "front", "right"),
+    offline_region: Region | None = "immediate",
+) -> ArrivalCheck:
+    """Arrival needs the destination text read by OCR, and the view similarity when there is one."""
+    similarity = scene.goal_similarity
+    if not destination_text:
+        return ArrivalCheck(False, "no destination text to look for", None, similarity)
+    seen = [t for t in scene.texts if text_contains(t.text, destination_text)]
+    if similarity is not None:
+        if not seen:
+            return ArrivalCheck(
+                False,
+                f"goal similarity {similarity:.2f} but OCR did not read {destination_text!r}",
+                None,
+                similarity,
+            )
+        best = max(seen, key=lambda t: t.confidence)
+        if similarity < threshold:
+            return ArrivalCheck(
+                False,
+                f"OCR read {best.text!r} but goal similarity {similarity:.2f} < {threshold:.2f}",
+                best,
+                similarity,
+            )
+        return ArrivalCheck(
+            True,
+            f"arrived: goal similarity {similarity:.2f} >= {threshold:.2f} and OCR read "
+            f"{best.text!r} on the {best.camera} camera",
+            best,
+            similarity,
+        )
+    placed = [
+        t
+        for t in seen
+        if t.camera in offline_cameras and (offline_region is None or t.region == offline_region)
+    ]
+    where = f"{'/'.join(offline_cameras)} camera" + (f", {offline_region}" if offline_region else "")
+    if not placed:
+        detail = f"read {seen[0].text!r} elsewhere" if seen else f"did not read {destination_text!r}"
+        return ArrivalCheck(
+            False, f"offline encoder (no goal similarity): OCR {detail}, needs it on the {where}", None, None
+        )
+    best = max(placed, key=lambda t: t.confidence)
+    return ArrivalCheck(
+        True,
+        f"arrived on OCR text alone (offline encoder, no vision-text similarity): read "
+        f"{best.text!r} on the {best.camera} camera, {best.region}",
+        best,
+        None,
+    )

@@ -1,0 +1,170 @@
+"""The matcher service: a thin Zenoh shell around :class:`iros.matcher.trip.Trip`.
+
+In: ``mission/goal`` (Goal), ``perception/scene`` (SceneDescription), ``camera/frames``
+(latest FrameSet, for the images sent with table and think requests).
+Out: ``decision`` (Decision); requests to ``reasoner/table`` and ``reasoner/think``;
+queryable ``matcher/trip`` (TripRequest -> TripState: goal, phase, table, health).
+
+Every request is asynchronous (``Node.request_async``) with its own deadline, so a
+reasoner that never answers costs a Hold decision after ``think_deadline_s``, never a
+blocked loop: the next scene is matched while System Two is still thinking.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import time
+
+from iros.matcher.embedding import CachedEmbedder, TextEmbedder, load_text_embedder
+from iros.matcher.trip import Effect, PublishDecision, Rejected, RequestTable, SendThink, Trip
+from iros.shared.cli import service_cli
+from iros.shared.config import Config
+from iros.shared.messages import (
+    ConditionActionTable,
+    Decision,
+    FrameSet,
+    Goal,
+    SceneDescription,
+    TripRequest,
+    TripState,
+)
+from iros.shared.models import ModelNotFound
+from iros.shared.runtime import Node, Received, ReplyReceived, Request, run_service
+
+log = logging.getLogger("iros.matcher")
+
+
+class MatcherService:
+    def __init__(self, node: Node, embedder: TextEmbedder) -> None:
+        self.node = node
+        self.settings = node.config.matcher
+        self.trip = Trip(self.settings, embedder)
+        keys = node.keys
+        self.goals = node.subscribe(keys.goal, Goal)
+        self.scenes = node.subscribe(keys.scene, SceneDescription)
+        self.frames = node.subscribe(keys.frames, FrameSet, latest_wins=True)
+        self.trip_queries = node.queryable(keys.trip, TripRequest)
+        self.decisions = node.publisher(keys.decision, Decision)
+        self.by_source: collections.Counter[str] = collections.Counter()
+        # When each scene arrived, so System Two decisions carry their full latency.
+        self._arrived: collections.OrderedDict[int, float] = collections.OrderedDict()
+
+    def run(self) -> None:
+        node = self.node
+        node.health = self.trip.health
+        while node.running:
+            event = node.next_event(timeout=0.1)
+            now = time.monotonic()
+            effects: list[Effect] = self.trip.due(now)
+            key = node.keys.table
+            started = now
+            if isinstance(event, Received):
+                key, started = event.key, event.received_at
+                if event.inbox is self.scenes:
+                    self._arrived[event.message.seq] = event.received_at
+                    while len(self._arrived) > 256:
+                        self._arrived.popitem(last=False)
+                    effects += self.trip.on_scene(event.message)
+                elif event.inbox is self.frames:
+                    self.trip.on_frames(event.message)
+                elif event.inbox is self.goals:
+                    node.log.info("goal %s: %s", event.message.id, event.message.text)
+                    effects += self.trip.on_goal(event.message, now)
+            elif isinstance(event, Request):
+                self._answer_trip_query(event)
+            elif isinstance(event, ReplyReceived):
+                key, effects = self._on_reply(event, now, effects)
+            self._execute(effects, key, started)
+            node.health = self.trip.health
+
+    def _on_reply(self, event: ReplyReceived, now: float, effects: list[Effect]) -> tuple[str, list[Effect]]:
+        kind, _, request_id = event.tag.partition(":")
+        error = event.error
+        if kind == "table":
+            table = event.reply if isinstance(event.reply, ConditionActionTable) else None
+            text = f"{error.code}: {error.message}" if error is not None else None
+            if table is not None:
+                self.node.log.info(
+                    "table %s: %d conditions (%s)", request_id, len(table.entries), table.backend
+                )
+            else:
+                self.node.log.warning("table request %s failed: %s", request_id, text)
+            return self.node.keys.table, effects + self.trip.on_table_reply(request_id, table, text, now)
+        decision = event.reply if isinstance(event.reply, Decision) else None
+        code = error.code if error is not None else None
+        message = error.message if error is not None else None
+        return self.node.keys.think, effects + self.trip.on_think_reply(request_id, decision, code, message)
+
+    def _execute(self, effects: list[Effect], key: str, started: float) -> None:
+        node = self.node
+        for effect in effects:
+            if isinstance(effect, PublishDecision):
+                decision = effect.decision
+                began = self._arrived.get(decision.seq, started)
+                latency_ms = max(0.0, (time.monotonic() - began) * 1000.0)
+                decision = decision.model_copy(update={"latency_ms": round(latency_ms, 3)})
+                self.decisions.put(decision)
+                source = decision.source if effect.final else "turnover_hold"
+                self.by_source[source] += 1
+                node.counters[f"decisions_{source}"] += 1
+                if effect.final and decision.source != "system1":
+                    node.log.info(
+                        "decision %d %s (%s): %s",
+                        decision.seq,
+                        decision.action,
+                        decision.source,
+                        decision.reason,
+                    )
+            elif isinstance(effect, SendThink):
+                request = effect.request
+                node.counters["think_requests"] += 1
+                node.request_async(
+                    node.keys.think,
+                    request,
+                    Decision,
+                    timeout=self.settings.think_deadline_s,
+                    tag=f"think:{request.request_id}",
+                )
+            elif isinstance(effect, RequestTable):
+                node.counters["table_requests"] += 1
+                node.request_async(
+                    node.keys.table,
+                    effect.request,
+                    ConditionActionTable,
+                    timeout=self.settings.table_timeout_s,
+                    tag=f"table:{effect.request.request_id}",
+                )
+            elif isinstance(effect, Rejected):
+                node.rejects.reject(key, effect.reason, effect.detail)
+
+    def _answer_trip_query(self, request: Request) -> None:
+        trip = self.trip
+        request.reply(
+            TripState(
+                phase=trip.phase.value,
+                goal=trip.goal,
+                table=trip.table,
+                health=trip.health[:2048],
+                decisions=dict(self.by_source),
+            )
+        )
+
+
+def main(config: Config) -> int:
+    """Load the text model, then serve until SIGTERM/SIGINT; exit code 2 on a missing model."""
+    if config.matcher.torch_threads:
+        import torch
+
+        torch.set_num_threads(config.matcher.torch_threads)
+    try:
+        embedder = CachedEmbedder(
+            load_text_embedder(config.matcher.text_model), config.matcher.embedding_cache
+        )
+    except ModelNotFound as exc:
+        log.error("%s", exc)
+        return 2
+    return run_service("matcher", config, lambda node: MatcherService(node, embedder).run())
+
+
+cli = service_cli("matcher")

@@ -1,0 +1,344 @@
+"""The trip, as a pure state machine: goal -> awaiting table -> matching (-> arrived).
+
+Every input (a goal, a table reply, a scene, a System Two reply, the passing of time) goes
+in as a method call with the current time where it matters; what the service must do comes
+out as a list of effects. No Zenoh, no clock, no files: the service shell executes the
+effects, and tests drive the machine directly.
+
+Rules it keeps:
+
+- a new goal replaces the trip (its table request, pending turnovers and arrival);
+- without a table (reasoner down or still thinking) every scene is a turnover, and the
+  health says why; the table is asked for again on a back-off, forever, so a reasoner that
+  comes back mid-trip is used without an operator;
+- a stale scene (seq not newer than the last one decided), an empty scene, a table with an
+  action the robot cannot take or for another goal are rejected with a counted reason;
+- one System Two request is in flight at a time, the newest turnover waits behind it, and a
+  reply for a scene older than the newest final decision is dropped: a slow reasoner never
+  overrides System One, and never blocks the next frame's matching.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from iros.matcher.arrival import destination_from_goal
+from iros.matcher.decide import system_one
+from iros.matcher.embedding import TextEmbedder
+from iros.matcher.matching import CompiledTable, MatchResult, compile_table
+from iros.shared.config import MatcherSettings
+from iros.shared.messages import (
+    Action,
+    ActionKind,
+    ConditionActionTable,
+    Decision,
+    FrameSet,
+    Goal,
+    SceneDescription,
+    TableRequest,
+    ThinkRequest,
+)
+
+# What a Condition-to-Action table may map conditions to (the paper's action set + Idle).
+TABLE_ACTIONS = frozenset(
+    {ActionKind.FORWARD, ActionKind.CW, ActionKind.CCW, ActionKind.TURN_BACK, ActionKind.IDLE}
+)
+HOLD = Action(kind=ActionKind.HOLD)
+
+
+class Phase(str, enum.Enum):
+    NO_GOAL = "no_goal"
+    AWAITING_TABLE = "awaiting_table"
+    MATCHING = "matching"
+    ARRIVED = "arrived"
+
+
+@dataclass(frozen=True)
+class RequestTable:
+    request: TableRequest
+    attempt: int  # 1 for the first try
+
+
+@dataclass(frozen=True)
+class PublishDecision:
+    decision: Decision
+    final: bool = True  # False for the Hold that marks a turnover's wait
+
+
+@dataclass(frozen=True)
+class SendThink:
+    request: ThinkRequest
+
+
+@dataclass(frozen=True)
+class Rejected:
+    reason: str  # counted: stale_scene, empty_scene, unknown_action, …
+    detail: str
+
+
+Effect = RequestTable | PublishDecision | SendThink | Rejected
+
+
+@dataclass(frozen=True)
+class _Turnover:
+    request: ThinkRequest
+    scene: SceneDescription
+    why: str
+    match: MatchResult | None
+
+
+def _short(prefix: str, number: int, goal_id: str) -> str:
+    return f"{prefix}{number}-{goal_id}"[:64]
+
+
+class Trip:
+    """One robot's trip: the goal, its table, and the decisions taken on the way."""
+
+    def __init__(self, settings: MatcherSettings, embedder: TextEmbedder) -> None:
+        self.settings = settings
+        self.embedder = embedder
+        self.phase = Phase.NO_GOAL
+        self.goal: Goal | None = None
+        self.table: ConditionActionTable | None = None
+        self.compiled: CompiledTable | None = None
+        self.health = "ok"
+        self.frames: dict[int, FrameSet] = {}
+        self._requests = 0
+        self._table_request: RequestTable | None = None
+        self._table_in_flight = False
+        self._table_attempts = 0
+        self._table_due: float | None = None
+        self._last_scene_seq: int | None = None
+        self._last_final_seq = -1
+        self._inflight: _Turnover | None = None
+        self._pending: _Turnover | None = None
+
+    # -- inputs
+
+    def on_frames(self, frames: FrameSet) -> None:
+        self.frames[frames.seq] = frames
+        while len(self.frames) > self.settings.frame_history:
+            del self.frames[min(self.frames)]
+
+    def on_goal(self, goal: Goal, now: float) -> list[Effect]:
+        if self.goal is not None and goal == self.goal:
+            return [Rejected("duplicate_goal", f"goal {goal.id} is already the trip")]
+        self.goal = goal
+        self.phase = Phase.AWAITING_TABLE
+        self.table = None
+        self.compiled = None
+        self._table_attempts = 0
+        self._table_due = None
+        self._last_scene_seq = None
+        self._last_final_seq = -1
+        self._inflight = None
+        self._pending = None
+        self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
+        return [self._request_table()]
+
+    def due(self, now: float) -> list[Effect]:
+        """Effects whose time has come (table retries)."""
+        if self._table_due is not None and now >= self._table_due and not self._table_in_flight:
+            self._table_due = None
+            return [self._request_table()]
+        return []
+
+    def on_table_reply(
+        self, request_id: str, table: ConditionActionTable | None, error: str | None, now: float
+    ) -> list[Effect]:
+        current = self._table_request
+        if current is None or request_id != current.request.request_id:
+            return [Rejected("stale_table", f"table reply {request_id} is not for the current trip")]
+        self._table_in_flight = False
+        effects: list[Effect] = []
+        problem = error
+        if table is not None and self.goal is not None:
+            unknown = [str(e.action) for e in table.entries if e.action.kind not in TABLE_ACTIONS]
+            if table.goal_id != self.goal.id:
+                effects.append(
+                    Rejected("wrong_goal", f"table for goal {table.goal_id}, trip is {self.goal.id}")
+                )
+                problem = f"table for goal {table.goal_id}, not {self.goal.id}"
+            elif unknown:
+                allowed = ", ".join(sorted(k.value for k in TABLE_ACTIONS))
+                effects.append(
+                    Rejected("unknown_action", f"table maps conditions to {unknown}; allowed: {allowed}")
+                )
+                problem = f"table had actions {unknown} a table may not use"
+            else:
+                self.table = table
+                self.compiled = compile_table(table, self.embedder)
+                self.phase = Phase.MATCHING if self.phase is Phase.AWAITING_TABLE else self.phase
+                self.health = "ok"
+                return effects
+        tries = 1 + self.settings.table_retries
+        if self._table_attempts < tries:
+            wait = self.settings.table_retry_backoff_s
+            when = f"retry {self._table_attempts + 1}/{tries} in {wait:g} s"
+        else:
+            wait = self.settings.table_retry_interval_s
+            when = f"{tries} tries spent, asking again every {wait:g} s"
+        self._table_due = now + wait
+        self.health = f"degraded: no condition-action table ({problem}); turnovers only; {when}"
+        return effects
+
+    def on_scene(self, scene: SceneDescription) -> list[Effect]:
+        if self.goal is None:
+            return [Rejected("no_goal", f"scene {scene.seq} before any goal")]
+        if self.phase is Phase.ARRIVED:
+            return [Rejected("arrived", f"scene {scene.seq} after arrival at {self.goal.id}")]
+        if self._last_scene_seq is not None and scene.seq <= self._last_scene_seq:
+            return [Rejected("stale_scene", f"scene {scene.seq} is not newer than {self._last_scene_seq}")]
+        if not scene.spatial and not scene.texts:
+            return [Rejected("empty_scene", f"scene {scene.seq} has no spatial facts and no text")]
+        self._last_scene_seq = scene.seq
+
+        verdict = system_one(scene, self.compiled, self.destination_text, self.embedder, self.settings)
+        if verdict.source == "arrival":
+            self.phase = Phase.ARRIVED
+        if verdict.action is None:
+            why = verdict.reason if self.compiled is not None else f"no table yet ({self.health})"
+            return self._turnover(scene, why, verdict.match)
+        return self._final(
+            Decision(
+                seq=scene.seq,
+                stamp=scene.stamp,
+                action=verdict.action,
+                source="arrival" if verdict.source == "arrival" else "system1",
+                reason=verdict.reason,
+                matched=verdict.match.matched_conditions() if verdict.match is not None else [],
+            )
+        )
+
+    def on_think_reply(
+        self, request_id: str, decision: Decision | None, error_code: str | None, error_text: str | None
+    ) -> list[Effect]:
+        turnover = self._inflight
+        if turnover is None or turnover.request.request_id != request_id:
+            return [Rejected("stale_think_reply", f"think reply {request_id} is not the one in flight")]
+        self._inflight = None
+        effects: list[Effect] = []
+        scene = turnover.scene
+        matched = turnover.match.matched_conditions() if turnover.match is not None else []
+        if scene.seq <= self._last_final_seq:
+            effects.append(
+                Rejected(
+                    "superseded_think",
+                    f"System Two answered scene {scene.seq} after decision {self._last_final_seq}",
+                )
+            )
+        elif decision is not None:
+            action = decision.action
+            reason = f"turnover ({turnover.why}); System Two: {decision.reason}"
+            if action.kind is ActionKind.ESTOP:  # only the executor's safety logic may latch an e-stop
+                action, reason = HOLD, f"{reason}; EStop from System Two turned into Hold"
+            effects += self._final(
+                Decision(
+                    seq=scene.seq,
+                    stamp=scene.stamp,
+                    action=action,
+                    # The reasoner answers a think it could not finish in time with a Hold of its own.
+                    source="timeout" if decision.source == "timeout" else "system2",
+                    reason=reason[:2048],
+                    matched=matched,
+                    request_id=request_id,
+                    reasoning=decision.reasoning,
+                    stats=decision.stats,
+                )
+            )
+        else:
+            effects += self._final(
+                Decision(
+                    seq=scene.seq,
+                    stamp=scene.stamp,
+                    action=HOLD,
+                    source="timeout",
+                    reason=f"turnover ({turnover.why}); System Two: {error_code}: {error_text}"[:2048],
+                    matched=matched,
+                    request_id=request_id,
+                )
+            )
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            if pending.scene.seq > self._last_final_seq:
+                self._inflight = pending
+                effects.append(SendThink(pending.request))
+        return effects
+
+    # -- state
+
+    @property
+    def destination_text(self) -> str | None:
+        if self.table is not None:
+            return self.table.destination_text
+        if self.goal is None:
+            return None
+        return self.goal.destination_text or destination_from_goal(self.goal.text)
+
+    @property
+    def think_in_flight(self) -> bool:
+        return self._inflight is not None
+
+    # -- helpers
+
+    def _request_table(self) -> RequestTable:
+        assert self.goal is not None
+        self._requests += 1
+        self._table_attempts += 1
+        frames = self.frames[max(self.frames)] if self.frames else None
+        request = TableRequest(
+            request_id=_short("t", self._requests, self.goal.id), goal=self.goal, frames=frames
+        )
+        self._table_request = RequestTable(request, self._table_attempts)
+        self._table_in_flight = True
+        return self._table_request
+
+    def _final(self, decision: Decision) -> list[Effect]:
+        self._last_final_seq = max(self._last_final_seq, decision.seq)
+        if self._pending is not None and self._pending.scene.seq <= decision.seq:
+            self._pending = None  # System One moved on; that turnover no longer matters
+        return [PublishDecision(decision)]
+
+    def _turnover(self, scene: SceneDescription, why: str, match: MatchResult | None) -> list[Effect]:
+        assert self.goal is not None
+        self._requests += 1
+        frames = self.frames.get(scene.seq) or (self.frames[max(self.frames)] if self.frames else None)
+        request = ThinkRequest(
+            request_id=_short("k", self._requests, self.goal.id),
+            goal=self.goal,
+            scene=scene,
+            frames=frames,
+            table=self.table,
+            deadline_s=min(self.settings.think_deadline_s, 600.0),
+        )
+        turnover = _Turnover(request, scene, why, match)
+        effects: list[Effect] = []
+        if self.settings.hold_on_turnover:
+            effects.append(
+                PublishDecision(
+                    Decision(
+                        seq=scene.seq,
+                        stamp=scene.stamp,
+                        action=HOLD,
+                        source="system1",
+                        reason=f"turnover to System Two: {why}"[:2048],
+                        matched=match.matched_conditions() if match is not None else [],
+                        request_id=request.request_id,
+                        turnover=True,  # the executor waits (stops or creeps) until a final decision
+                    ),
+                    final=False,
+                )
+            )
+        if self._inflight is None:
+            self._inflight = turnover
+            effects.append(SendThink(request))
+        else:
+            if self._pending is not None:
+                effects.append(
+                    Rejected(
+                        "superseded_turnover", f"scene {self._pending.scene.seq} replaced by {scene.seq}"
+                    )
+                )
+            self._pending = turnover
+        return effects

@@ -1,0 +1,189 @@
+"""The trip state machine: goal, table, matching, turnovers, arrival, bad input."""
+
+from __future__ import annotations
+
+import pytest
+
+from iros.matcher.embedding import CachedEmbedder
+from iros.matcher.trip import Phase, PublishDecision, Rejected, RequestTable, SendThink, Trip
+from iros.shared.config import MatcherSettings
+from iros.shared.messages import Action, ActionKind, Decision, Goal
+from tests.matcher.samples import frame_set
+from tests.matcher.scenes import (
+    FORWARD,
+    LEFT,
+    TURNS,
+    corridor,
+    left_corner,
+    ocr,
+    scene,
+    t_junction,
+    table,
+    walls,
+)
+
+pytestmark = pytest.mark.unit
+GOAL = Goal(id="g-1", text="go to room 306", destination_text="306")
+SETTINGS = MatcherSettings(table_retries=1, table_retry_backoff_s=2.0, table_retry_interval_s=30.0)
+
+
+def decisions(effects: list) -> list[Decision]:
+    return [e.decision for e in effects if isinstance(e, PublishDecision) and e.final]
+
+
+def thinks(effects: list) -> list[SendThink]:
+    return [e for e in effects if isinstance(e, SendThink)]
+
+
+def started(minilm: CachedEmbedder, settings: MatcherSettings = SETTINGS) -> tuple[Trip, RequestTable]:
+    trip = Trip(settings, minilm)
+    trip.on_frames(frame_set(0))
+    (request,) = trip.on_goal(GOAL, now=0.0)
+    assert isinstance(request, RequestTable)
+    return trip, request
+
+
+def test_goal_requests_a_table_with_the_start_images(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    assert trip.phase is Phase.AWAITING_TABLE and request.attempt == 1
+    assert request.request.goal == GOAL and request.request.frames is not None
+    assert request.request.frames.seq == 0
+    assert trip.on_goal(GOAL, now=1.0)[0] == Rejected("duplicate_goal", "goal g-1 is already the trip")
+
+
+def test_unique_match_is_a_system_one_decision(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    assert trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0) == []
+    assert trip.phase is Phase.MATCHING and trip.health == "ok"
+    (decision,) = decisions(trip.on_scene(corridor(seq=5)))
+    assert decision.action == FORWARD and decision.source == "system1" and decision.seq == 5
+    assert decision.matched and decision.matched[0].score == 1.0
+    (decision,) = decisions(trip.on_scene(left_corner(seq=6)))
+    assert decision.action == LEFT
+
+
+def test_no_table_means_turnovers_only_with_a_health_reason(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    trip.on_table_reply(
+        request.request.request_id, None, "unavailable: nothing serves reasoner/table", now=1.0
+    )
+    assert trip.health.startswith("degraded: no condition-action table (unavailable")
+    assert "retry 2/2 in 2 s" in trip.health
+    effects = trip.on_scene(corridor(seq=1))
+    (think,) = thinks(effects)
+    assert think.request.table is None and think.request.scene.seq == 1
+    hold = next(e for e in effects if isinstance(e, PublishDecision))
+    assert (
+        not hold.final
+        and hold.decision.action.kind is ActionKind.HOLD
+        and "no table yet" in hold.decision.reason
+    )
+    # retries on the back-off, then on the slow interval, and recovers when a table comes
+    assert trip.due(now=2.0) == []
+    (retry,) = trip.due(now=3.1)
+    assert isinstance(retry, RequestTable) and retry.attempt == 2
+    trip.on_table_reply(retry.request.request_id, None, "timeout: no reply", now=4.0)
+    assert "asking again every 30 s" in trip.health
+    assert trip.due(now=10.0) == []
+    (late,) = trip.due(now=34.5)
+    assert isinstance(late, RequestTable)
+    trip.on_table_reply(late.request.request_id, TURNS, None, now=35.0)
+    assert trip.health == "ok" and trip.phase is Phase.MATCHING
+
+
+def test_bad_tables_are_rejected_with_a_counted_reason(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    holds = table(("There is a floor on the front side.", Action(kind=ActionKind.HOLD)))
+    (rejected,) = trip.on_table_reply(request.request.request_id, holds, None, now=1.0)
+    assert rejected.reason == "unknown_action" and "Hold" in rejected.detail
+    assert trip.table is None and "degraded" in trip.health
+    (retry,) = trip.due(now=5.0)
+    other = table(("There is a floor on the front side.", FORWARD), goal_id="someone-else")
+    (rejected,) = trip.on_table_reply(retry.request.request_id, other, None, now=6.0)
+    assert rejected.reason == "wrong_goal"
+    (stale,) = trip.on_table_reply("t-old", TURNS, None, now=7.0)
+    assert stale.reason == "stale_table"
+
+
+def test_stale_empty_and_goalless_scenes_are_rejected(minilm: CachedEmbedder) -> None:
+    trip = Trip(SETTINGS, minilm)
+    assert trip.on_scene(corridor(seq=1))[0].reason == "no_goal"
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    assert decisions(trip.on_scene(corridor(seq=10)))
+    (stale,) = trip.on_scene(corridor(seq=9))
+    assert stale.reason == "stale_scene"
+    assert trip.on_scene(corridor(seq=10))[0].reason == "stale_scene"
+    (empty,) = trip.on_scene(scene(11, []))
+    assert empty.reason == "empty_scene"
+
+
+def test_turnover_reply_becomes_a_system_two_decision(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    trip.on_frames(frame_set(3))
+    effects = trip.on_scene(t_junction(seq=3))
+    (think,) = thinks(effects)
+    assert think.request.frames is not None and think.request.frames.seq == 3  # the scene's own images
+    assert think.request.table == TURNS and think.request.deadline_s == SETTINGS.think_deadline_s
+    answer = Decision(
+        seq=3, stamp=1.0, action=LEFT, source="system2", reason="sign points left", reasoning="…"
+    )
+    (decision,) = decisions(trip.on_think_reply(think.request.request_id, answer, None, None))
+    assert decision.source == "system2" and decision.action == LEFT and decision.seq == 3
+    assert "2 actions matched" in decision.reason and decision.reasoning == "…"
+    assert {m.action for m in decision.matched} == {LEFT, Action.parse("CW(90)")}
+
+
+def test_timeout_is_hold_and_a_slow_reasoner_never_overrides_system_one(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    (first,) = thinks(trip.on_scene(t_junction(seq=1)))
+    # while System Two thinks, the next frames are still matched; a second turnover waits
+    assert thinks(trip.on_scene(t_junction(seq=2))) == []
+    (hold,) = decisions(
+        trip.on_think_reply(first.request.request_id, None, "timeout", "no reply within 25 s")[:1]
+    )
+    assert hold.action.kind is ActionKind.HOLD and hold.source == "timeout" and hold.seq == 1
+    # the waiting turnover went out when the first one ended
+    assert trip.think_in_flight
+    (decision,) = decisions(trip.on_scene(corridor(seq=3)))
+    assert decision.source == "system1"
+    late = Decision(seq=2, stamp=1.0, action=LEFT, source="system2")
+    effects = trip.on_think_reply(trip._inflight.request.request_id, late, None, None)  # type: ignore[union-attr]
+    assert decisions(effects) == [] and effects[0].reason == "superseded_think"
+
+
+def test_estop_from_system_two_becomes_hold(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    (think,) = thinks(trip.on_scene(t_junction(seq=1)))
+    estop = Decision(seq=1, stamp=1.0, action=Action(kind=ActionKind.ESTOP), source="system2")
+    (decision,) = decisions(trip.on_think_reply(think.request.request_id, estop, None, None))
+    assert decision.action.kind is ActionKind.HOLD and "EStop" in decision.reason
+
+
+def test_arrival_is_idle_and_ends_the_trip(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    plate = scene(4, walls(), [ocr("306", region="immediate")])
+    (decision,) = decisions(trip.on_scene(plate))
+    assert decision.action.kind is ActionKind.IDLE and decision.source == "arrival"
+    assert "OCR text alone" in decision.reason
+    assert trip.phase is Phase.ARRIVED
+    assert trip.on_scene(corridor(seq=5))[0].reason == "arrived"
+
+
+def test_new_goal_replaces_the_trip(minilm: CachedEmbedder) -> None:
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    (think,) = thinks(trip.on_scene(t_junction(seq=7)))
+    (second,) = trip.on_goal(Goal(id="g-2", text="go to room 410"), now=2.0)
+    assert isinstance(second, RequestTable) and second.request.goal.id == "g-2"
+    assert trip.table is None and trip.phase is Phase.AWAITING_TABLE and trip.destination_text == "410"
+    assert (
+        trip.on_think_reply(think.request.request_id, None, "timeout", "x")[0].reason == "stale_think_reply"
+    )
+    assert trip.on_table_reply(request.request.request_id, TURNS, None, now=3.0)[0].reason == "stale_table"
+    # seq numbering starts afresh with the new trip
+    assert thinks(trip.on_scene(corridor(seq=1)))
