@@ -18,11 +18,31 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 def test_demo_arrives_at_room_306_on_the_tiny_preset(tmp_path: Path) -> None:
     run = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "iros.shared.cli", "--config", str(REPO / "configs" / "offline.yaml"), "demo",
-         "--preset", "tiny", "--goal", "306", "--time-limit", "480", "--out", str(run)],
-        capture_output=True, text=True, timeout=840,
+        [
+            sys.executable,
+            "-m",
+            "iros.shared.cli",
+            "--config",
+            str(REPO / "configs" / "offline.yaml"),
+            "demo",
+            "--preset",
+            "tiny",
+            "--goal",
+            "306",
+            "--time-limit",
+            "480",
+            "--out",
+            str(run),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=840,
     )
-    tail = proc.stdout[-3000:] + (run / "services.log").read_text()[-4000:] if (run / "services.log").exists() else ""
+    tail = (
+        proc.stdout[-3000:] + (run / "services.log").read_text()[-4000:]
+        if (run / "services.log").exists()
+        else ""
+    )
     assert proc.returncode == 0, tail
     report = json.loads((run / "report.json").read_text())
     assert report["arrived"] is True

@@ -54,7 +54,9 @@ def body(node: Node) -> None:
         elif isinstance(event, Request) and event.inbox is table_q:
             req = event.message
             if req.goal.destination_text is None:
-                event.reply_error("bad_request", "goal.destination_text is required by this peer", req.request_id)
+                event.reply_error(
+                    "bad_request", "goal.destination_text is required by this peer", req.request_id
+                )
                 continue
             event.reply(
                 ConditionActionTable(
@@ -68,7 +70,13 @@ def body(node: Node) -> None:
         elif isinstance(event, Request) and event.inbox is think_q:
             req = event.message
             event.reply(
-                Decision(seq=req.scene.seq, stamp=req.scene.stamp, action={"kind": "hold"}, source="system2", request_id=req.request_id)  # type: ignore[arg-type]
+                Decision(
+                    seq=req.scene.seq,
+                    stamp=req.scene.stamp,
+                    action={"kind": "hold"},
+                    source="system2",
+                    request_id=req.request_id,
+                )  # type: ignore[arg-type]
             )
 
 

@@ -126,7 +126,15 @@ def run_demo(config: Config, args: argparse.Namespace, out: IO[str]) -> int:
             f"robot_id: {config.robot_id}\nzenoh:\n  connect: [{endpoint}]\n  mode: client\n"
         )
         recorder = spawn(
-            ["-m", "iros.shared.cli", "--config", str(record_cfg), "record", "--out", str(run_dir / "trip.mcap")],
+            [
+                "-m",
+                "iros.shared.cli",
+                "--config",
+                str(record_cfg),
+                "record",
+                "--out",
+                str(run_dir / "trip.mcap"),
+            ],
             log_path=run_dir / "record.log",
         )
         decisions = node.subscribe(node.keys.decision, Decision)
@@ -134,8 +142,12 @@ def run_demo(config: Config, args: argparse.Namespace, out: IO[str]) -> int:
         goals = node.publisher(node.keys.goal, Goal)
         if not _wait_for_services(node, stack, progress, out, stop, timeout=args.startup_timeout):
             return 1
-        goal = Goal(id=f"demo-{int(time.time())}", text=f"go to room {goal_room}", destination_text=goal_room,
-                    stamp=time.time())
+        goal = Goal(
+            id=f"demo-{int(time.time())}",
+            text=f"go to room {goal_room}",
+            destination_text=goal_room,
+            stamp=time.time(),
+        )
         goals.put(goal)
         out.write(f"goal sent: {goal.text!r}\n")
         tail = BaseLogTail(base_log)
@@ -205,8 +217,13 @@ def _wait_for_services(
 
 
 def _report(
-    progress: Progress, arrived: bool, goal_room: str, preset: str, args: argparse.Namespace,
-    codes: dict[str, int], run_dir: Path,
+    progress: Progress,
+    arrived: bool,
+    goal_room: str,
+    preset: str,
+    args: argparse.Namespace,
+    codes: dict[str, int],
+    run_dir: Path,
 ) -> dict[str, Any]:
     latencies = [d.latency_ms for _, d in progress.decided_at]
     return {
@@ -254,6 +271,8 @@ def register(sub: Any) -> None:
     p.add_argument("--preset", help="building preset (default: camera.preset)")
     p.add_argument("--goal", help="room to go to (default: camera.goal_room, else 306)")
     p.add_argument("--time-limit", type=float, default=600.0, help="seconds of trip before giving up")
-    p.add_argument("--startup-timeout", type=float, default=180.0, help="seconds for every service to come up")
+    p.add_argument(
+        "--startup-timeout", type=float, default=180.0, help="seconds for every service to come up"
+    )
     p.add_argument("--out", help="run folder (default: runs/demo-DATE)")
     p.set_defaults(func=cmd_demo)

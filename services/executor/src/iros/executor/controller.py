@@ -150,7 +150,11 @@ class Controller:
                 rejected.append("unknown_action")
             elif (current is not None and decision.seq < current) or decision.seq < min_seq:
                 rejected.append("stale")
-            elif current is not None and decision.seq == current and not (sstate.turnover and not decision.turnover):
+            elif (
+                current is not None
+                and decision.seq == current
+                and not (sstate.turnover and not decision.turnover)
+            ):
                 # System Two's answer carries the seq of the turnover it resolves: not a duplicate
                 rejected.append("duplicate")
             elif tokens < 1.0:
