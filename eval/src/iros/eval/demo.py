@@ -50,10 +50,11 @@ class Progress:
     def line(self) -> str:
         d = "?" if self.distance_m is None else f"{self.distance_m:5.1f} m"
         s1, s2 = self.decisions["system1"], self.decisions["system2"]
-        other = sum(self.decisions.values()) - s1 - s2
+        total = sum(n for k, n in self.decisions.items() if k != "turnover")
+        other = total - s1 - s2
         return (
             f"[{time.monotonic() - self.started:6.1f} s] to goal {d} | travelled {self.travelled_m:5.1f} m | "
-            f"decisions {sum(self.decisions.values()):3d} (S1 {s1}, S2 {s2}, other {other}) | "
+            f"decisions {total:3d} (S1 {s1}, S2 {s2}, other {other}) | "
             f"action {self.action:<9} | {self.state}"
         )
 
@@ -158,6 +159,10 @@ def run_demo(config: Config, args: argparse.Namespace, out: IO[str]) -> int:
             event = node.next_event(0.1)
             if isinstance(event, Received) and event.inbox is decisions:
                 decision: Decision = event.message
+                if decision.turnover:  # "System Two is thinking": its answer is the decision
+                    progress.decisions["turnover"] += 1
+                    progress.state = "turnover: waiting for System Two"
+                    continue
                 progress.decisions[decision.source] += 1
                 progress.action = str(decision.action)
                 if progress.pose is not None:

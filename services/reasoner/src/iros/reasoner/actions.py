@@ -18,10 +18,8 @@ ACTION_MARKER = "ACTION:"
 # arrival). Hold and EStop are the system's own, never the VLM's.
 DEFAULT_TURN_DEGREES: tuple[int, ...] = (45, 90)
 
-_FINAL = re.compile(
-    r"ACTION:\s*(?P<action>Forward|TurnBack|Turn Back|Idle|CCW\(\s*\d+(?:\.\d+)?\s*\)|CW\(\s*\d+(?:\.\d+)?\s*\))",
-    re.IGNORECASE,
-)
+_TURN = r"C?CW\(\s*\d+(?:\.\d+)?\s*\)"
+_FINAL = re.compile(r"ACTION:\s*(?P<action>Forward|Turn ?Back|Idle|" + _TURN + ")", re.IGNORECASE)
 
 
 def action_names(turn_degrees: Sequence[int] = DEFAULT_TURN_DEGREES) -> list[str]:
@@ -39,17 +37,24 @@ def final_answers(turn_degrees: Sequence[int] = DEFAULT_TURN_DEGREES) -> list[st
 
 
 def find_final_action(text: str) -> Action | None:
-    """The first complete ``ACTION: …`` in ``text`` as an Action, or None."""
-    match = _FINAL.search(text)
-    if match is None:
-        return None
-    return Action.parse(match["action"])
+    """The first complete, valid ``ACTION: …`` in ``text`` as an Action, or None."""
+    found = _first_valid(text)
+    return None if found is None else found[0]
 
 
 def final_action_end(text: str) -> int | None:
     """Index just past the first complete final action in ``text`` (to trim trailing text)."""
-    match = _FINAL.search(text)
-    return None if match is None else match.end()
+    found = _first_valid(text)
+    return None if found is None else found[1]
+
+
+def _first_valid(text: str) -> tuple[Action, int] | None:
+    for match in _FINAL.finditer(text):
+        try:
+            return Action.parse(match["action"]), match.end()
+        except ValueError:  # e.g. CW(0) or CW(720): not an action, keep looking
+            continue
+    return None
 
 
 def allowed_action(action: Action, turn_degrees: Iterable[int] = DEFAULT_TURN_DEGREES) -> bool:

@@ -50,23 +50,31 @@ def gemma3_4b_config_kwargs() -> dict[str, Any]:
     }
 
 
-def tiny_gemma3_config(vocab_size: int = 262208, *, layers: int = 2, hidden: int = 32) -> Any:
-    """A Gemma3Config with the real vocabulary and special-token ids but tiny layers."""
+def tiny_gemma3_config(
+    vocab_size: int = 262208,
+    *,
+    layers: int = 2,
+    hidden: int = 32,
+    heads: int = 2,
+    kv_heads: int = 1,
+    head_dim: int = 16,
+) -> Any:
+    """A Gemma3Config with the real vocabulary and special-token ids but small layers."""
     from transformers import Gemma3Config
 
+    pattern = ["sliding_attention", "full_attention"]
     return Gemma3Config(
         text_config={
             "vocab_size": vocab_size,
             "hidden_size": hidden,
-            "intermediate_size": hidden * 2,
+            "intermediate_size": hidden * 4,
             "num_hidden_layers": layers,
-            "num_attention_heads": 2,
-            "num_key_value_heads": 1,
-            "head_dim": 16,
-            "query_pre_attn_scalar": 16,
+            "num_attention_heads": heads,
+            "num_key_value_heads": kv_heads,
+            "head_dim": head_dim,
+            "query_pre_attn_scalar": head_dim,
             "sliding_window": 64,
-            "layer_types": ["sliding_attention", "full_attention"][:layers]
-            + ["full_attention"] * max(0, layers - 2),
+            "layer_types": [pattern[i % 2] for i in range(layers)],
             "max_position_embeddings": 4096,
         },
         vision_config={
@@ -99,20 +107,26 @@ def gemma3_processor(tokenizer_dir: Path, *, image_size: int, tokens_per_image: 
     )
 
 
-def save_tiny_gemma3(directory: Path, tokenizer_dir: Path, *, seed: int = 0, layers: int = 2) -> Path:
-    """Build a tiny random Gemma3ForConditionalGeneration + processor and save both."""
+def random_gemma3(config: Any, *, seed: int = 0) -> Any:
+    """A Gemma3ForConditionalGeneration with random weights, in eval mode."""
     import torch
     from transformers import Gemma3ForConditionalGeneration
 
-    processor = gemma3_processor(
-        tokenizer_dir, image_size=TINY_IMAGE_SIZE, tokens_per_image=TINY_TOKENS_PER_IMAGE
-    )
     torch.manual_seed(seed)
-    model = Gemma3ForConditionalGeneration(tiny_gemma3_config(layers=layers))
+    model = Gemma3ForConditionalGeneration(config)
     # Random init puts every logit near zero; scale the tied embeddings so that a random
     # model has opinions (peaked distributions), as a trained one does.
     with torch.no_grad():
         model.get_input_embeddings().weight.mul_(40.0)
+    return model.eval()
+
+
+def save_tiny_gemma3(directory: Path, tokenizer_dir: Path, *, seed: int = 0, **config: Any) -> Path:
+    """Build a tiny random Gemma3ForConditionalGeneration + processor and save both."""
+    processor = gemma3_processor(
+        tokenizer_dir, image_size=TINY_IMAGE_SIZE, tokens_per_image=TINY_TOKENS_PER_IMAGE
+    )
+    model = random_gemma3(tiny_gemma3_config(**config), seed=seed)
     directory.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(str(directory))
     processor.save_pretrained(str(directory))

@@ -48,7 +48,7 @@ def first_json_object(text: str) -> str:
     """The first balanced ``{...}`` in ``text`` (string-aware), or raise TableFormatError."""
     start = text.find("{")
     if start < 0:
-        raise TableFormatError("no JSON object in the output (expected {\"destination_text\": …})")
+        raise TableFormatError('no JSON object in the output (expected {"destination_text": …})')
     depth = 0
     in_string = False
     escaped = False
@@ -130,9 +130,7 @@ class TableGenerationFailed(RuntimeError):
 
     def __init__(self, errors: list[str]) -> None:
         tries = len(errors)
-        super().__init__(
-            f"no valid Condition-to-Action table after {tries} tries; last error: {errors[-1]}"
-        )
+        super().__init__(f"no valid Condition-to-Action table after {tries} tries; last error: {errors[-1]}")
         self.errors = errors
 
 

@@ -1,0 +1,122 @@
+"""Time to first token of Additional Thinking with and without prefix-cache reuse (CPU).
+
+A small random Gemma3 (the real architecture classes, Gemma3's real tokenizer, hidden 512,
+6 layers) thinks on a T-junction scene with three camera images and the rule-based table
+in its prompt. "cold" prefills the whole prompt each think; "reused" prefills the static
+prefix (system prompt + goal + table) once per trip and copies its KV cache per think.
+Prints a Markdown table. Needs the tokenizer: services/reasoner/fetch_tokenizer.sh.
+
+    .venv/bin/python benchmarks/bench_reasoner.py [--repeats 5] [--budget 24]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+TOKENIZER = ROOT / ".cache" / "gemma3-tokenizer"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--budget", type=int, default=24)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--tokenizer", type=Path, default=TOKENIZER)
+    args = parser.parse_args()
+    if not (args.tokenizer / "tokenizer.json").is_file():
+        print(
+            f"no Gemma3 tokenizer in {args.tokenizer}; run services/reasoner/fetch_tokenizer.sh",
+            file=sys.stderr,
+        )
+        return 2
+
+    import numpy as np
+    import torch
+
+    from iros.reasoner import rules
+    from iros.reasoner.backends import VLMBackend
+    from iros.reasoner.loading import LoadedVLM
+    from iros.reasoner.random_model import gemma3_processor, random_gemma3, tiny_gemma3_config
+    from iros.shared.config import ReasonerSettings
+    from iros.shared.images import camera_image
+    from iros.shared.messages import FrameSet, Goal, OcrText, SceneDescription, SpatialFact, ThinkRequest
+
+    torch.set_num_threads(args.threads)
+    image_size, tokens_per_image = 64, 16
+    config = tiny_gemma3_config(layers=6, hidden=512, heads=4, kv_heads=2, head_dim=128)
+    config.vision_config.image_size = image_size
+    config.vision_config.patch_size = 8
+    config.mm_tokens_per_image = tokens_per_image
+    model = random_gemma3(config)
+    processor = gemma3_processor(args.tokenizer, image_size=image_size, tokens_per_image=tokens_per_image)
+    loaded = LoadedVLM(
+        model=model, processor=processor, directory=args.tokenizer, device="cpu", dtype="float32"
+    )
+
+    goal = Goal(id="trip", text="go to room 306", destination_text="306")
+    table = rules.make_table(goal, request_id="table")
+    rng = np.random.default_rng(0)
+
+    def request(i: int) -> ThinkRequest:
+        cams = [
+            camera_image(name, rng.integers(0, 255, (240, 320, 3), dtype=np.uint8))
+            for name in ("left", "front", "right")
+        ]
+        scene = SceneDescription(
+            seq=i,
+            stamp=float(i),
+            spatial=[
+                SpatialFact(label="floor", camera="left", side="front", region="distant", coverage=0.3),
+                SpatialFact(label="floor", camera="right", side="front", region="distant", coverage=0.3),
+                SpatialFact(label="wall", camera="front", side="front", region="distant", coverage=0.6),
+            ],
+            texts=[OcrText(text="A301-A310 <-", camera="front", box=(0.4, 0.2, 0.6, 0.3), confidence=0.9)],
+        )
+        frames = FrameSet(seq=i, stamp=float(i), cameras=cams)
+        return ThinkRequest(request_id=f"r{i}", goal=goal, scene=scene, frames=frames, table=table)
+
+    modes = {"cold": False, "reused": True}
+    backends = {
+        mode: VLMBackend(
+            ReasonerSettings(backend="gemma3", token_budget=args.budget, prefix_cache=reuse), loaded
+        )
+        for mode, reuse in modes.items()
+    }
+    for backend in backends.values():
+        backend.think_result(request(0))  # warm-up (and, when reusing, the trip's one prefill)
+    results: dict[str, list[Any]] = {mode: [] for mode in modes}
+    for i in range(args.repeats):  # interleaved, so that load from other processes hits both alike
+        for mode, backend in backends.items():
+            results[mode].append(backend.think_result(request(i + 1)))
+    rows = []
+    ttft: dict[str, float] = {}
+    for mode, runs in results.items():
+        t = statistics.median(r.stats.ttft_s for r in runs)
+        ttft[mode] = t
+        s = runs[0].stats
+        rows.append(
+            f"| {mode} | {s.prompt_tokens} | {s.reused_prefix_tokens} | {t * 1000:.1f} | "
+            f"{min(r.stats.ttft_s for r in runs) * 1000:.1f} | "
+            f"{statistics.median(r.stats.total_s for r in runs) * 1000:.1f} | "
+            f"{statistics.median(r.stats.tokens for r in runs):.0f} | "
+            f"{statistics.median(r.stats.tokens_per_s for r in runs):.1f} |"
+        )
+    print(
+        f"Additional Thinking on a random Gemma3 (6 layers, hidden 512, real 262k vocabulary), "
+        f"CPU x{args.threads} thread, budget {args.budget}, median of {args.repeats}\n"
+    )
+    header = ("prefix", "prompt tokens", "reused tokens", "TTFT ms (median)", "TTFT ms (min)", "total ms")
+    print("| " + " | ".join(header) + " | tokens | tokens/s |")
+    print("|---|---|---|---|---|---|---|---|")
+    print("\n".join(rows))
+    print(f"\nTTFT ratio cold / reused: {ttft['cold'] / ttft['reused']:.2f}x (target >= 3x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,278 @@
+"""The offline System Two: a rule-based reasoner over the same text cues the VLM reads.
+
+It reads only what would be in the VLM's prompt as text — the goal, the destination text,
+OCR results such as ``A301-A310 <-`` and System One's spatial facts — never the simulator's
+ground truth. Its order of evidence is a person's: the goal's door plate close by means
+arrived; a sign whose room range holds the goal points the way (turn when that side is open,
+else keep approaching the junction); a far plate of the goal draws the robot toward it;
+otherwise straight on while the corridor goes on, else the open side with the most floor,
+else turn back. It has no memory of the trip, so it cannot know that a goal lies behind.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from iros.shared.messages import (
+    Action,
+    ActionKind,
+    ConditionAction,
+    ConditionActionTable,
+    Goal,
+    OcrText,
+    SceneDescription,
+    SpatialFact,
+)
+
+Direction = str  # "forward" | "left" | "right" | "back"
+DIRECTIONS: tuple[Direction, ...] = ("forward", "left", "right", "back")
+FLOOR_LABELS = frozenset({"floor", "rug", "carpet"})
+
+_ARROWS: dict[str, Direction] = {
+    "<-": "left", "←": "left", "⟵": "left", "⬅": "left", "<": "left",
+    "->": "right", "→": "right", "⟶": "right", "➡": "right", ">": "right",
+    "↑": "forward", "⬆": "forward", "^": "forward",
+    "个": "forward",  # rapidocr's usual reading of a drawn up-arrow
+}  # fmt: skip
+_ARROW_RE = re.compile(r"<-|->|[←⟵⬅<→⟶➡>↑⬆^个]")
+_ROOM = r"([A-Za-z]{0,2})\s?-?\s?(\d{1,4})"
+_RANGE_RE = re.compile(_ROOM + r"\s*(?:-|–|—|~|to)\s*" + _ROOM)
+_SINGLE_RE = re.compile(r"(?<![\w])" + _ROOM + r"(?![\d])")
+_GOAL_RE = re.compile(r"\b([A-Za-z]{0,2}-?\d{2,4}[A-Za-z]?)\b")
+
+
+@dataclass(frozen=True)
+class Room:
+    """A room label split into its letter prefix (wing) and number: 'A306' -> ('A', 306)."""
+
+    prefix: str
+    number: int
+
+    @classmethod
+    def parse(cls, text: str) -> Room | None:
+        match = re.search(r"([A-Za-z]{0,2})\s?-?\s?(\d{1,4})", text)
+        if match is None:
+            return None
+        return cls(match[1].upper(), int(match[2]))
+
+    def __str__(self) -> str:
+        return f"{self.prefix}{self.number}"
+
+
+@dataclass(frozen=True)
+class Sign:
+    """A directional sign read by OCR: the rooms it lists and where its arrow points."""
+
+    low: Room
+    high: Room
+    direction: Direction
+    text: OcrText
+
+    def lists(self, room: Room) -> bool:
+        prefix_ok = not self.low.prefix or not room.prefix or self.low.prefix == room.prefix
+        return prefix_ok and self.low.number <= room.number <= self.high.number
+
+
+def goal_room(goal: Goal, destination_text: str | None = None) -> Room | None:
+    """The room the goal names: the destination text first, else a number in the goal."""
+    for text in (destination_text, goal.destination_text):
+        if text:
+            room = Room.parse(text)
+            if room is not None:
+                return room
+    match = _GOAL_RE.search(goal.text)
+    return Room.parse(match[1]) if match else None
+
+
+def parse_sign(text: OcrText) -> Sign | None:
+    """'A301-A310 <-' -> Sign(A301..A310, left); a room range or number with an arrow."""
+    arrow = _ARROW_RE.search(text.text)
+    if arrow is None:
+        return None
+    direction = _ARROWS[arrow[0]]
+    body = _ARROW_RE.sub(" ", text.text)
+    match = _RANGE_RE.search(body)
+    if match is not None:
+        low = Room(match[1].upper(), int(match[2]))
+        high = Room((match[3] or match[1]).upper(), int(match[4]))
+        if high.number < low.number:
+            low, high = high, low
+        return Sign(low, high, direction, text)
+    single = _SINGLE_RE.search(body)
+    if single is None:
+        return None
+    room = Room(single[1].upper(), int(single[2]))
+    return Sign(room, room, direction, text)
+
+
+def is_door_plate(text: OcrText, room: Room) -> bool:
+    """An OCR text that names exactly ``room`` without an arrow (a door plate)."""
+    if _ARROW_RE.search(text.text) or _RANGE_RE.search(text.text):
+        return False
+    found = Room.parse(text.text)
+    if found is None or found.number != room.number:
+        return False
+    return not found.prefix or not room.prefix or found.prefix == room.prefix
+
+
+def is_close_plate(text: OcrText) -> bool:
+    """A plate read large and at eye height: the robot is at that door."""
+    _, y0, _, y1 = text.box
+    return (y1 - y0) >= PLATE_MIN_HEIGHT and (y0 + y1) / 2 >= PLATE_MIN_CENTRE_Y
+
+
+def floor_by_direction(facts: Sequence[SpatialFact]) -> dict[Direction, float]:
+    """How open each direction looks from the floor System One sees.
+
+    Forward: the front camera's distant floor (the corridor going on). Left/right: all floor
+    the side camera sees, distant floor counting double: beside a plain corridor wall a side
+    camera sees only a strip of floor at its feet; where a branch opens it sees the branch.
+    """
+    score = dict.fromkeys(DIRECTIONS, 0.0)
+    for fact in facts:
+        if fact.label not in FLOOR_LABELS:
+            continue
+        distant = fact.region == "distant"
+        if fact.camera == "front":
+            if fact.side in ("front", "down") and distant:
+                score["forward"] += fact.coverage
+            elif fact.side in ("left", "right"):
+                score[fact.side] += fact.coverage * (0.5 if distant else 0.25)
+        else:
+            score[fact.camera] += fact.coverage * (1.0 if distant else 0.5)
+    return score
+
+
+def floor_ahead(facts: Sequence[SpatialFact]) -> float:
+    """Floor straight ahead at any distance (can the robot drive on toward a junction?)."""
+    return (
+        sum(
+            f.coverage
+            for f in facts
+            if f.label in FLOOR_LABELS and f.camera == "front" and f.side in ("front", "down")
+        )
+        / 2.0
+    )
+
+
+OPEN_FLOOR: dict[Direction, float] = {"forward": 0.3, "left": 0.25, "right": 0.25}
+"""Openness a direction needs to count as a way to go (calibrated on the simulator's
+corridors: a plain side wall scores ~0.1-0.15, an opening branch 0.3-1.2)."""
+
+APPROACH_FLOOR = 0.3  # front-camera floor (any distance) that lets the robot drive on to a junction
+PLATE_MIN_HEIGHT = 0.08  # a door plate this tall (image fraction) is within ~1.5 m
+PLATE_MIN_CENTRE_Y = 0.25  # plates hang at eye height; signs hang higher (top of the image)
+
+
+def action_for(direction: Direction, turn_degrees: int = 90) -> Action:
+    if direction == "left":
+        return Action(kind=ActionKind.CCW, degrees=float(turn_degrees))
+    if direction == "right":
+        return Action(kind=ActionKind.CW, degrees=float(turn_degrees))
+    if direction == "back":
+        return Action(kind=ActionKind.TURN_BACK)
+    return Action(kind=ActionKind.FORWARD)
+
+
+@dataclass(frozen=True)
+class RuleDecision:
+    action: Action
+    reason: str
+
+
+def decide(
+    goal: Goal,
+    scene: SceneDescription,
+    *,
+    destination_text: str | None = None,
+    turn_degrees: int = 90,
+) -> RuleDecision:
+    """Choose an action from the goal and System One's text cues alone."""
+    room = goal_room(goal, destination_text)
+    floor = floor_by_direction(scene.spatial)
+    ahead = floor_ahead(scene.spatial)
+    open_dirs = [d for d in ("forward", "left", "right") if floor[d] >= OPEN_FLOOR[d]]
+
+    if room is not None:
+        plates = [t for t in scene.texts if is_door_plate(t, room)]
+        close = [t for t in plates if is_close_plate(t)]
+        if close:
+            t = close[0]
+            why = f"door plate '{t.text}' of room {room} close on the {t.camera} camera"
+            return RuleDecision(Action(kind=ActionKind.IDLE), why)
+        votes = dict.fromkeys(DIRECTIONS, 0.0)
+        cited: dict[Direction, tuple[float, Sign]] = {}
+        for text in scene.texts:
+            sign = parse_sign(text)
+            if sign is None:
+                continue
+            weight = text.confidence * (1.5 if text.camera == "front" else 1.0)
+            if sign.lists(room):
+                votes[sign.direction] += weight
+                if sign.direction not in cited or weight > cited[sign.direction][0]:
+                    cited[sign.direction] = (weight, sign)
+            else:
+                votes[sign.direction] -= 0.25 * weight  # the goal is not that way
+        best = max(DIRECTIONS, key=lambda d: (votes[d], d == "forward"))
+        if votes[best] > 0.0:
+            sign = cited[best][1]
+            where = f"sign '{sign.text.text}' on the {sign.text.camera} camera lists room {room}"
+            if best in ("left", "right") and best not in open_dirs and ahead >= APPROACH_FLOOR:
+                return RuleDecision(
+                    action_for("forward"),
+                    f"{where} and points {best}, but the {best} is not open yet: approach the junction",
+                )
+            return RuleDecision(action_for(best, turn_degrees), f"{where} and points {best}")
+        if plates:
+            # A far plate of the goal: head toward the camera that sees it, if that way is open.
+            t = plates[0]
+            toward = {"front": "forward", "left": "left", "right": "right"}[t.camera]
+            way = toward if toward in open_dirs else "forward"
+            return RuleDecision(
+                action_for(way, turn_degrees), f"door plate '{t.text}' of room {room} seen {toward}"
+            )
+        avoid = {d for d, v in votes.items() if v < 0.0}
+        open_dirs = [d for d in open_dirs if d not in avoid] or open_dirs
+
+    if not open_dirs:
+        return RuleDecision(action_for("back"), "no open floor ahead, left or right: turn back")
+    if "forward" in open_dirs:  # no cue says turn: keep going, as a person would
+        return RuleDecision(action_for("forward"), "no sign for the goal; the corridor goes on ahead")
+    best = max(open_dirs, key=lambda d: floor[d])
+    return RuleDecision(
+        action_for(best, turn_degrees), f"no sign for the goal; most open floor is {best} ({floor[best]:.2f})"
+    )
+
+
+def goal_description(room: Room | None, goal: Goal) -> str:
+    if room is None:
+        return goal.text
+    return f"a door with the room plate '{room}'"
+
+
+def make_table(goal: Goal, *, request_id: str, turn_degrees: int = 90) -> ConditionActionTable:
+    """The rule-based Condition-to-Action table for a goal like "go to room 306"."""
+    room = goal_room(goal)
+    label = str(room) if room is not None else (goal.destination_text or goal.text[:64])
+    turn_r = Action(kind=ActionKind.CW, degrees=float(turn_degrees))
+    turn_l = Action(kind=ActionKind.CCW, degrees=float(turn_degrees))
+    forward = Action(kind=ActionKind.FORWARD)
+    pairs = [
+        ("There is a floor on the front side.", forward),
+        ("A straight hallway on the front side.", forward),
+        (f"A sign listing room {label} with an arrow to the left.", turn_l),
+        (f"A sign listing room {label} with an arrow to the right.", turn_r),
+        (f"A sign listing room {label} with an arrow straight ahead.", forward),
+        ("A wall is on the front side, immediate.", Action(kind=ActionKind.TURN_BACK)),
+        (f"The door plate '{label}' is close.", Action(kind=ActionKind.IDLE)),
+    ]
+    return ConditionActionTable(
+        request_id=request_id,
+        goal_id=goal.id,
+        destination_text=label,
+        goal_description=goal_description(room, goal),
+        entries=[ConditionAction(condition=c, action=a) for c, a in pairs],
+        backend="rules",
+    )

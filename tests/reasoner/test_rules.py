@@ -1,0 +1,113 @@
+"""The rule-based System Two on junction scenes with signs (text cues only)."""
+
+from __future__ import annotations
+
+import pytest
+
+from iros.reasoner import rules
+from iros.reasoner.backends import RuleBackend
+from iros.shared.config import ReasonerSettings
+from iros.shared.messages import Action, ActionKind, Goal, ThinkRequest
+from tests.reasoner.scenes import GOAL, floor, ocr, scene, t_junction, wall
+
+pytestmark = pytest.mark.unit
+
+LEFT = Action(kind=ActionKind.CCW, degrees=90.0)
+RIGHT = Action(kind=ActionKind.CW, degrees=90.0)
+FORWARD = Action(kind=ActionKind.FORWARD)
+
+
+@pytest.mark.parametrize(
+    ("sign", "expected"),
+    [
+        ("A301-A310 <-", LEFT),
+        ("A301-A310 ->", RIGHT),
+        ("← 301-310", LEFT),
+        ("Rooms 300~309 →", RIGHT),
+        ("306 ->", RIGHT),
+    ],
+)
+def test_t_junction_sign_with_the_goal_room_picks_its_arrow(sign: str, expected: Action) -> None:
+    assert rules.decide(GOAL, t_junction(sign)).action == expected
+
+
+def test_sign_for_other_rooms_sends_the_robot_the_other_way() -> None:
+    decision = rules.decide(GOAL, t_junction("A311-A320 <-"))
+    assert decision.action == RIGHT
+
+
+def test_two_signs_the_one_listing_the_goal_wins() -> None:
+    s = t_junction(None)
+    s = s.model_copy(
+        update={"texts": [ocr("A311-A320 ->", confidence=0.95), ocr("A301-A310 <-", confidence=0.7)]}
+    )
+    decision = rules.decide(GOAL, s)
+    assert decision.action == LEFT
+    assert "A301-A310" in decision.reason
+
+
+def test_other_wing_prefix_does_not_count() -> None:
+    goal = Goal(id="g", text="go to room B306")
+    assert rules.decide(goal, t_junction("A301-A310 <-")).action == RIGHT  # sign is for wing A
+    assert rules.decide(goal, t_junction("B301-B310 <-")).action == LEFT
+
+
+def test_sign_ahead_of_a_junction_not_yet_reached_keeps_forward() -> None:
+    corridor = scene(
+        [
+            floor("front", "front", "distant", 0.5),
+            floor("front", "down", "immediate", 0.6),
+            wall("left", "front"),
+            wall("right", "front"),
+        ]
+    )
+    corridor = corridor.model_copy(update={"texts": [ocr("A301-A310 <-")]})
+    decision = rules.decide(GOAL, corridor)
+    assert decision.action == FORWARD
+    assert "approach the junction" in decision.reason
+
+
+def test_goal_door_plate_close_means_arrived_far_means_forward() -> None:
+    near = ocr("306", camera="right", region="immediate", box=(0.5, 0.3, 0.7, 0.42))
+    s = scene([floor("front", "front")], [near])
+    assert rules.decide(GOAL, s).action == Action(kind=ActionKind.IDLE)
+    far = ocr("306", camera="front", box=(0.5, 0.4, 0.53, 0.43))
+    assert rules.decide(GOAL, scene([floor("front", "front")], [far])).action == FORWARD
+    other = ocr("305", camera="right", box=(0.5, 0.3, 0.7, 0.42))
+    assert rules.decide(GOAL, scene([floor("front", "front")], [other])).action == FORWARD
+
+
+def test_without_signs_the_most_open_direction_wins() -> None:
+    s = scene([floor("front", "front", coverage=0.1), floor("right", "front", coverage=0.6)])
+    assert rules.decide(GOAL, s).action == RIGHT
+
+
+def test_dead_end_turns_back() -> None:
+    s = scene([wall("front", "front"), wall("left", "front"), wall("right", "front")])
+    assert rules.decide(GOAL, s).action == Action(kind=ActionKind.TURN_BACK)
+
+
+def test_goal_room_from_text_or_destination() -> None:
+    assert str(rules.goal_room(Goal(id="g", text="please go to room 306"))) == "306"
+    assert str(rules.goal_room(Goal(id="g", text="find the lab", destination_text="A-412"))) == "A412"
+    assert rules.goal_room(Goal(id="g", text="find the kitchen")) is None
+
+
+def test_rule_table_for_go_to_room_306() -> None:
+    backend = RuleBackend(ReasonerSettings())
+    from iros.shared.messages import TableRequest
+
+    table = backend.make_table(TableRequest(request_id="r", goal=Goal(id="trip", text="go to room 306")))
+    assert table.destination_text == "306" and table.goal_id == "trip"
+    assert 6 <= len(table.entries) <= 9
+    actions = {e.action for e in table.entries}
+    assert {FORWARD, LEFT, RIGHT, Action(kind=ActionKind.IDLE)} <= actions
+    assert table.backend == "rules"
+
+
+def test_rule_backend_decision_names_its_request_and_cue() -> None:
+    request = ThinkRequest(request_id="q9", goal=GOAL, scene=t_junction("A301-A310 <-"))
+    decision = RuleBackend(ReasonerSettings()).think(request)
+    assert decision.request_id == "q9" and decision.source == "system2"
+    assert decision.action == LEFT and "A301-A310" in decision.reason
+    assert decision.seq == request.scene.seq
