@@ -18,15 +18,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import numpy as np  # noqa: E402
-from common import machine, markdown_table, summary_ms, write_json  # noqa: E402
+import numpy as np
+from common import machine, markdown_table, summary_ms, write_json
 
-from iros.shared.codec import encode  # noqa: E402
-from iros.shared.config import load_config  # noqa: E402
-from iros.shared.images import camera_image  # noqa: E402
-from iros.shared.messages import Action, Decision, FrameSet, Message  # noqa: E402
-from iros.shared.runtime import Node, Received, open_router, open_session  # noqa: E402
-from iros.shared.testing import free_port  # noqa: E402
+from iros.shared.codec import encode
+from iros.shared.config import load_config
+from iros.shared.images import camera_image
+from iros.shared.messages import Action, Decision, FrameSet, Message
+from iros.shared.runtime import Node, Received, open_router, open_session
+from iros.shared.testing import free_port
 
 PING, PONG = "iros/bench/ping", "iros/bench/pong"
 
@@ -41,13 +41,17 @@ def corridor_like(seed: int) -> np.ndarray:
 
 
 def frame_set(seq: int) -> FrameSet:
-    cams = [camera_image(name, corridor_like(i), yaw_deg=yaw) for i, (name, yaw) in
-            enumerate((("left", 60.0), ("front", 0.0), ("right", -60.0)))]
+    cams = [
+        camera_image(name, corridor_like(i), yaw_deg=yaw)
+        for i, (name, yaw) in enumerate((("left", 60.0), ("front", 0.0), ("right", -60.0)))
+    ]
     return FrameSet(seq=seq, stamp=time.time(), source="bench", cameras=cams)
 
 
 def decision(seq: int) -> Decision:
-    return Decision(seq=seq, stamp=time.time(), action=Action.parse("CW(90)"), source="system1", reason="bench")
+    return Decision(
+        seq=seq, stamp=time.time(), action=Action.parse("CW(90)"), source="system1", reason="bench"
+    )
 
 
 KINDS: dict[str, type[Message]] = {"frame_set": FrameSet, "decision": Decision}
@@ -75,9 +79,15 @@ def echo(mode: str, kind: str, endpoint: str) -> None:
     node.close()
 
 
-def measure(mode: str, kind: str, endpoint: str, payloads: list[bytes], messages: list[Message]) -> list[float]:
-    child = subprocess.Popen([sys.executable, __file__, "--echo", mode, kind, endpoint],
-                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+def measure(
+    mode: str, kind: str, endpoint: str, payloads: list[bytes], messages: list[Message]
+) -> list[float]:
+    child = subprocess.Popen(
+        [sys.executable, __file__, "--echo", mode, kind, endpoint],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     assert child.stdout is not None and child.stdout.readline().strip() == "ready"
     config = load_config(env={}, overrides={"zenoh.connect": [endpoint], "robot_id": "bench"})
     got = threading.Event()
@@ -136,12 +146,26 @@ def main() -> int:
             ratio = ours["median_ms"] / raw["median_ms"]
             size = len(payloads[0])
             results[kind] = {"bytes": size, "raw": raw, "ours": ours, "ratio_median": ratio}
-            rows.append([kind, size, raw["median_ms"], raw["p95_ms"], ours["median_ms"], ours["p95_ms"], ratio])
+            rows.append(
+                [kind, size, raw["median_ms"], raw["p95_ms"], ours["median_ms"], ours["p95_ms"], ratio]
+            )
     finally:
         router.close()
     print(f"Bus one-way latency (round trip / 2 through a second process and a router), {machine()}\n")
-    print(markdown_table(["message", "bytes", "raw zenoh p50 ms", "raw p95 ms", "ours p50 ms", "ours p95 ms",
-                          "ours / raw (p50)"], rows))
+    print(
+        markdown_table(
+            [
+                "message",
+                "bytes",
+                "raw zenoh p50 ms",
+                "raw p95 ms",
+                "ours p50 ms",
+                "ours p95 ms",
+                "ours / raw (p50)",
+            ],
+            rows,
+        )
+    )
     write_json(args.json, results)
     return 0
 

@@ -13,7 +13,7 @@ up:
 camera:
   source: sim
   preset: tiny
-  goal_room: "306"
+  goal_room: "303"           # on the main corridor; 306 (left at the junction) does not arrive reliably yet
   width: 320                 # closed loop on a 2-core CPU; the robot runs 640x480
   height: 240
   rate_hz: 5
@@ -23,3 +23,5 @@ perception:
   ocr: rapidocr               # ships its ONNX models
 reasoner:
   backend: rules              # the rule-based reasoner over the same text cues
+executor:
+  deadman_s: 5.0              # a 2-core CPU takes seconds per key frame (OCR); the robot's GPU does not

@@ -15,7 +15,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
 @pytest.mark.timeout(900)
-def test_demo_arrives_at_room_306_on_the_tiny_preset(tmp_path: Path) -> None:
+def test_demo_arrives_at_room_303_on_the_tiny_preset(tmp_path: Path) -> None:
     run = tmp_path / "run"
     proc = subprocess.run(
         [

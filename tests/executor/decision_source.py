@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 
 from iros.shared.config import load_config
-from iros.shared.messages import Action, Decision, SceneDescription
+from iros.shared.messages import Action, Decision, GateScore
 from iros.shared.runtime import Node
 
 
@@ -18,12 +18,14 @@ def main() -> None:
     config = load_config()
     with Node.open("matcher", config) as node:
         decisions = node.publisher(node.keys.decision, Decision)
-        scenes = node.publisher(node.keys.scene, SceneDescription)
+        gates = node.publisher(node.keys.gate, GateScore)  # perception's heartbeat
         seq = 0
         while node.running:
             seq += 1
             now = time.time()
-            scenes.put(SceneDescription(seq=seq, stamp=now, is_key=False))
+            gates.put(
+                GateScore(seq=seq, stamp=now, per_camera={}, combined=1.0, threshold=0.45, is_key=False)
+            )
             decisions.put(Decision(seq=seq, stamp=now, action=Action.parse("Forward"), source="system1"))
             time.sleep(0.2)
 

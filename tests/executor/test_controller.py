@@ -256,6 +256,17 @@ def test_system_twos_answer_for_the_turnovers_own_frame_is_executed_not_a_duplic
     assert "duplicate" in again.rejected  # the same answer twice is still a duplicate
 
 
+def test_a_turnover_during_a_turn_pauses_it_and_system_twos_answer_resumes_it() -> None:
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(1, "CCW(90)"),))
+    assert loop.run(0.5).command.wz > 0.0
+    loop.step(decisions=(decision(2, "Hold", turnover=True),))
+    assert loop.run(0.5).command.is_stop()
+    result = loop.step(decisions=(decision(2, "Forward"),))  # rejected as busy: the turn is not done
+    assert "busy" in result.rejected
+    assert loop.run(0.5).command.wz > 0.0  # ...but the turn resumes instead of waiting forever
+
+
 def test_creep_needs_a_straight_corridor() -> None:
     loop = Loop(Controller(settings(turnover_behaviour="creep")))
     loop.step(decisions=(decision(1, "Hold", turnover=True),))

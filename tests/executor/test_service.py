@@ -16,8 +16,8 @@ from iros.shared.messages import (
     Diagnostics,
     DiagnosticsRequest,
     ExecutorState,
+    GateScore,
     RangeReading,
-    SceneDescription,
     VelocityCommand,
 )
 from iros.shared.testing import Router, spawn, spawn_service, stop_process
@@ -159,13 +159,19 @@ def test_an_estop_waits_for_the_operator_reset_command(router: Router, tmp_path:
     client = router.client()
     decisions = client.declare_publisher(router.keys.decision)
     ranges = client.declare_publisher(router.keys.base_range)
-    scenes = client.declare_publisher(router.keys.scene)
+    gates = client.declare_publisher(router.keys.gate)
 
     def feed(seconds: float, front: float, seq0: int) -> None:
         for k in range(int(seconds / 0.1)):
             now = time.time()
             ranges.put(encode(RangeReading(stamp=now, ranges_m={"front": front})))
-            scenes.put(encode(SceneDescription(seq=seq0 + k, stamp=now, is_key=False)))
+            gates.put(
+                encode(
+                    GateScore(
+                        seq=seq0 + k, stamp=now, per_camera={}, combined=1.0, threshold=0.45, is_key=False
+                    )
+                )
+            )
             decisions.put(
                 encode(Decision(seq=seq0 + k, stamp=now, action=Action.parse("Forward"), source="system1"))
             )
@@ -191,7 +197,7 @@ def test_an_estop_waits_for_the_operator_reset_command(router: Router, tmp_path:
         )
         assert not log.states[-1].estop
     finally:
-        for pub in (decisions, ranges, scenes):
+        for pub in (decisions, ranges, gates):
             pub.undeclare()
         client.close()
         code = stop_process(executor)  # type: ignore[arg-type]

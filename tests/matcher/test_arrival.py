@@ -42,6 +42,9 @@ def test_other_rooms_and_ranges_are_not_the_destination() -> None:
     assert text_contains("Room 306", "306")
     assert not text_contains("3061", "306")
     assert not text_contains("A301-A310 <-", "306")
+    assert not text_contains("304-306", "306")  # a sign's range points the way; it is not the door
+    assert not text_contains("305-307 <-", "306") and text_contains("A-306", "A-306")
+    assert not text_contains("306->", "306") and not text_contains("<- 306", "306")
     signs = scene(7, walls(), [ocr("A301-A310 <-", region="immediate"), ocr("307", region="immediate")])
     assert not check_arrival(signs, "306", threshold=0.8).arrived
 

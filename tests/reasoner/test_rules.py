@@ -111,3 +111,39 @@ def test_rule_backend_decision_names_its_request_and_cue() -> None:
     assert decision.request_id == "q9" and decision.source == "system2"
     assert decision.action == LEFT and "A301-A310" in decision.reason
     assert decision.seq == request.scene.seq
+
+
+def test_a_signs_turn_is_remembered_until_that_side_opens_through_the_backend() -> None:
+    backend = RuleBackend(ReasonerSettings())
+    corridor = scene(
+        [
+            floor("front", "front", "distant", 0.5),
+            floor("front", "down", "immediate", 0.6),
+            wall("left", "front"),
+            wall("right", "front"),
+        ],
+        [ocr("A301-A310 <-", camera="right")],
+    )
+    branch_open = scene(
+        [
+            floor("front", "front", "distant", 0.5),
+            floor("left", "front", "distant", 0.5),
+            wall("right", "front"),
+        ],
+        seq=9,
+    )  # the sign is out of view now
+
+    def think(s, rid: str):
+        return backend.think(ThinkRequest(request_id=rid, goal=GOAL, scene=s)).action
+
+    assert think(corridor, "k1") == FORWARD
+    assert think(branch_open, "k2") == Action.parse("CCW(90)")
+    fresh = RuleBackend(ReasonerSettings())  # without the memory the branch alone says nothing
+    assert fresh.think(ThinkRequest(request_id="k3", goal=GOAL, scene=branch_open)).action == FORWARD
+
+
+def test_a_sign_on_the_left_wall_faces_the_other_way_and_is_not_followed() -> None:
+    left_wall_sign = t_junction(None).model_copy(update={"texts": [ocr("A301-A310 ->", camera="left")]})
+    assert rules.decide(GOAL, left_wall_sign).reason.startswith("no sign for the goal")
+    right_wall_sign = t_junction(None).model_copy(update={"texts": [ocr("A301-A310 ->", camera="right")]})
+    assert rules.decide(GOAL, right_wall_sign).action == Action.parse("CW(90)")

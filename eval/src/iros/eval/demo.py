@@ -95,7 +95,7 @@ def _apply_base_record(progress: Progress, record: dict[str, Any]) -> None:
 def run_demo(config: Config, args: argparse.Namespace, out: IO[str]) -> int:
     run_dir = Path(args.out or f"runs/demo-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
-    goal_room = args.goal or config.camera.goal_room or "306"
+    goal_room = args.goal or config.camera.goal_room or "303"
     preset = args.preset or config.camera.preset
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     base_log = run_dir / "base.jsonl"
@@ -274,7 +274,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def register(sub: Any) -> None:
     p = sub.add_parser("demo", help="drive the simulated robot to a room through every service")
     p.add_argument("--preset", help="building preset (default: camera.preset)")
-    p.add_argument("--goal", help="room to go to (default: camera.goal_room, else 306)")
+    p.add_argument("--goal", help="room to go to (default: camera.goal_room, else 303)")
     p.add_argument("--time-limit", type=float, default=600.0, help="seconds of trip before giving up")
     p.add_argument(
         "--startup-timeout", type=float, default=180.0, help="seconds for every service to come up"

@@ -46,6 +46,9 @@ log = logging.getLogger("iros.runtime")
 # --------------------------------------------------------------------------- zenoh config
 
 
+RECONNECT_RETRY = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2.0}
+
+
 def zenoh_config(settings: ZenohSettings, *, mode: str | None = None) -> zenoh.Config:
     """Build a Zenoh config from our settings (explicit endpoints, no multicast by default)."""
     conf = zenoh.Config()
@@ -53,6 +56,10 @@ def zenoh_config(settings: ZenohSettings, *, mode: str | None = None) -> zenoh.C
     conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
     conf.insert_json5("listen/endpoints", json.dumps(settings.listen))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
+    # A lost router is retried every 0.25 s at first, at most every 1 s (Zenoh's default is
+    # 1 s growing to 4 s), so a restarted router has every client back within ~1 s; any
+    # `zenoh.json5` entry for connect/retry overrides this.
+    conf.insert_json5("connect/retry", json.dumps(RECONNECT_RETRY))
     if settings.user is not None and settings.password is not None:
         conf.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
         conf.insert_json5("transport/auth/usrpwd/password", json.dumps(settings.password.get_secret_value()))

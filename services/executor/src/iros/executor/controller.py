@@ -161,6 +161,8 @@ class Controller:
                 rejected.append("burst")
             elif self._busy(fsm, name, decision):
                 rejected.append("busy")
+                if sstate.turnover:  # System Two answered: the paused turn goes on
+                    sstate = replace(sstate, turnover=False)
             else:
                 tokens -= 1.0
                 if decision.action.kind is ActionKind.ESTOP and decision.custom_action is None:

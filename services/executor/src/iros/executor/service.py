@@ -1,7 +1,7 @@
 """The executor service: Zenoh in, the control loop at ``control_hz``, base commands out.
 
 In: ``decision`` (Decision), ``camera/frames`` (front camera only, analysed at
-``vp.analysis_hz``), ``base/range`` (RangeReading), ``perception/scene`` (the perception
+``vp.analysis_hz``), ``base/range`` (RangeReading), ``perception/gate`` (the perception
 heartbeat), ``executor/reset`` (OperatorReset), liveliness tokens ``health/*``.
 Out: ``base/cmd`` (VelocityCommand with ``cmd_ttl_s``, every control period) through the
 configured driver, ``executor/state`` (ExecutorState, on change and at ``state_hz``).
@@ -27,9 +27,9 @@ from iros.shared.messages import (
     Decision,
     ExecutorState,
     FrameSet,
+    GateScore,
     OperatorReset,
     RangeReading,
-    SceneDescription,
     VelocityCommand,
 )
 from iros.shared.runtime import Node, Publisher, Received, run_service
@@ -89,7 +89,9 @@ def run(node: Node) -> None:
     decisions = node.subscribe(keys.decision, Decision)
     frames = node.subscribe(keys.frames, FrameSet)
     ranges = node.subscribe(keys.base_range, RangeReading)
-    scenes = node.subscribe(keys.scene, SceneDescription)
+    # Perception's heartbeat is its gate score, published for every frame set it processes;
+    # scenes come on key frames only, which a robot standing still may not see for a while.
+    gates = node.subscribe(keys.gate, GateScore)
     resets = node.subscribe(keys.executor_reset, OperatorReset)
     commands = node.publisher(keys.base_cmd, VelocityCommand)
     states = node.publisher(keys.executor_state, ExecutorState)
@@ -121,7 +123,7 @@ def run(node: Node) -> None:
                     core.offer_frames(event.message, now)
                 elif event.inbox is ranges:
                     core.offer_range(event.message)
-                elif event.inbox is scenes:
+                elif event.inbox is gates:
                     core.offer_scene()
                 elif event.inbox is resets:
                     node.log.warning("operator reset from %s", event.message.operator)

@@ -14,7 +14,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from iros.matcher.conditions import normalise_text
+from iros.matcher.conditions import normalise_text, split_arrow
 from iros.shared.messages import CameraName, OcrText, Region, SceneDescription
 
 _DESTINATION = re.compile(
@@ -33,12 +33,14 @@ def destination_from_goal(text: str) -> str | None:
 
 
 def text_contains(read: str, destination: str) -> bool:
-    """Whether OCR text ``read`` shows ``destination`` as a whole token ('Room 306' yes, '3061' no)."""
-    wanted = normalise_text(destination)
-    if not wanted:
+    """Whether OCR text ``read`` shows ``destination`` as whole tokens: 'Room 306' yes; '3061'
+    no; and a sign ('304-306', '306 ->') no: it points the way, it is not the door."""
+    wanted = normalise_text(destination).split()
+    if not wanted or split_arrow(read)[1] is not None:  # an arrow makes it a sign, not the door
         return False
-    spaced = f" {normalise_text(read).replace('-', ' - ')} "
-    return f" {wanted.replace('-', ' - ')} " in spaced
+    tokens = normalise_text(read).split()
+    n = len(wanted)
+    return any(tokens[i : i + n] == wanted for i in range(len(tokens) - n + 1))
 
 
 @dataclass(frozen=True)

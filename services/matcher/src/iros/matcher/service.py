@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import collections
 import logging
+import os
 import time
+from pathlib import Path
 
 from iros.matcher.embedding import CachedEmbedder, TextEmbedder, load_text_embedder
-from iros.matcher.trip import Effect, PublishDecision, Rejected, RequestTable, SendThink, Trip
+from iros.matcher.trip import Effect, Phase, PublishDecision, Rejected, RequestTable, SendThink, Trip
 from iros.shared.cli import service_cli
+from iros.shared.codec import DecodeError, decode, encode
 from iros.shared.config import Config
 from iros.shared.messages import (
     ConditionActionTable,
@@ -35,11 +38,62 @@ from iros.shared.runtime import Node, Received, ReplyReceived, Request, run_serv
 log = logging.getLogger("iros.matcher")
 
 
+class TripStore:
+    """The current trip (goal, table, phase) on disk, so a restarted matcher resumes it.
+
+    Written atomically (temporary file + rename) whenever the goal, the table or the phase
+    changes; a file that does not decode is reported and ignored, never fatal.
+    """
+
+    def __init__(self, folder: Path | None) -> None:
+        self.path = folder / "trip.msgpack" if folder is not None else None
+        self._saved: tuple[object, object, str] | None = None
+
+    def load(self) -> TripState | None:
+        if self.path is None or not self.path.exists():
+            return None
+        try:
+            return decode(self.path.read_bytes(), TripState)
+        except (OSError, DecodeError) as exc:
+            log.warning("ignoring saved trip %s: %s", self.path, exc)
+            return None
+
+    def save(self, trip: Trip) -> None:
+        if self.path is None or trip.goal is None:
+            return
+        current = (trip.goal, trip.table, trip.phase.value)
+        saved = self._saved
+        # Identity, not equality: a new goal or table is a new object; comparing tables
+        # field by field on every event would cost more than the write it saves.
+        if saved is not None and saved[0] is current[0] and saved[1] is current[1] and saved[2] == current[2]:
+            return
+        state = TripState(phase=trip.phase.value, goal=trip.goal, table=trip.table, health=trip.health[:2048])
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        scratch = self.path.with_suffix(".tmp")
+        scratch.write_bytes(encode(state))
+        os.replace(scratch, self.path)
+        self._saved = current
+
+
 class MatcherService:
     def __init__(self, node: Node, embedder: TextEmbedder) -> None:
         self.node = node
         self.settings = node.config.matcher
         self.trip = Trip(self.settings, embedder)
+        self.store = TripStore(self.settings.state_dir)
+        saved = self.store.load()
+        self._restored: list[Effect] = []
+        if saved is not None and saved.goal is not None:
+            self._restored = self.trip.restore(saved.goal, saved.table, time.monotonic())
+            if saved.phase == Phase.ARRIVED.value:
+                self.trip.phase = Phase.ARRIVED
+            node.counters["trips_restored"] += 1
+            node.log.info(
+                "resumed trip %s from %s (%s)",
+                saved.goal.id,
+                self.store.path,
+                "with its table" if self.trip.table is not None else "asking for its table",
+            )
         keys = node.keys
         self.goals = node.subscribe(keys.goal, Goal)
         self.scenes = node.subscribe(keys.scene, SceneDescription)
@@ -53,6 +107,8 @@ class MatcherService:
     def run(self) -> None:
         node = self.node
         node.health = self.trip.health
+        restored, self._restored = self._restored, []
+        self._execute(restored, node.keys.table, time.monotonic())
         while node.running:
             event = node.next_event(timeout=0.1)
             now = time.monotonic()
@@ -76,6 +132,7 @@ class MatcherService:
             elif isinstance(event, ReplyReceived):
                 key, effects = self._on_reply(event, now, effects)
             self._execute(effects, key, started)
+            self.store.save(self.trip)
             node.health = self.trip.health
 
     def _on_reply(self, event: ReplyReceived, now: float, effects: list[Effect]) -> tuple[str, list[Effect]]:

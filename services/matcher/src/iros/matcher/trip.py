@@ -110,6 +110,7 @@ class Trip:
         self._table_attempts = 0
         self._table_due: float | None = None
         self._last_scene_seq: int | None = None
+        self._last_scene_stamp = 0.0
         self._last_final_seq = -1
         self._inflight: _Turnover | None = None
         self._pending: _Turnover | None = None
@@ -131,11 +132,29 @@ class Trip:
         self._table_attempts = 0
         self._table_due = None
         self._last_scene_seq = None
+        self._last_scene_stamp = 0.0
         self._last_final_seq = -1
         self._inflight = None
         self._pending = None
         self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
         return [self._request_table()]
+
+    def restore(self, goal: Goal, table: ConditionActionTable | None, now: float) -> list[Effect]:
+        """Resume a trip saved before a restart: its goal, and its table when it had one.
+
+        With the table the trip goes on matching at once (no new table for 30 s of VLM);
+        without it the table is asked for, as after a new goal.
+        """
+        effects = self.on_goal(goal, now)
+        if table is None or table.goal_id != goal.id:
+            return effects
+        self._table_in_flight = False
+        self._table_request = None
+        self.table = table
+        self.compiled = compile_table(table, self.embedder)
+        self.phase = Phase.MATCHING
+        self.health = "ok"
+        return []
 
     def due(self, now: float) -> list[Effect]:
         """Effects whose time has come (table retries)."""
@@ -189,7 +208,16 @@ class Trip:
         if self.phase is Phase.ARRIVED:
             return [Rejected("arrived", f"scene {scene.seq} after arrival at {self.goal.id}")]
         if self._last_scene_seq is not None and scene.seq <= self._last_scene_seq:
-            return [Rejected("stale_scene", f"scene {scene.seq} is not newer than {self._last_scene_seq}")]
+            if scene.stamp <= self._last_scene_stamp:
+                return [
+                    Rejected("stale_scene", f"scene {scene.seq} is not newer than {self._last_scene_seq}")
+                ]
+            # Seq went back but time went on: the camera source restarted and counts from
+            # 0 again. Older turnovers belong to the old numbering; forget them.
+            self._last_final_seq = -1
+            self._inflight = None
+            self._pending = None
+        self._last_scene_stamp = scene.stamp
         if not scene.spatial and not scene.texts:
             return [Rejected("empty_scene", f"scene {scene.seq} has no spatial facts and no text")]
         self._last_scene_seq = scene.seq

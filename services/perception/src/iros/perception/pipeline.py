@@ -137,7 +137,14 @@ class Perception:
 
     # -- the per-frame-set function
 
-    def process(self, frames: FrameSet, goal_text: str | None = None) -> Result:
+    def process(
+        self,
+        frames: FrameSet,
+        goal_text: str | None = None,
+        on_gate: Callable[[GateScore], None] | None = None,
+    ) -> Result:
+        """``on_gate`` gets the gate as soon as KFC has decided, before the key-frame stages, so
+        the gate (perception's heartbeat) is never late by a segmentation + OCR step."""
         started = self.clock()
         usable = self._usable(frames)
         if not usable.names:
@@ -174,6 +181,8 @@ class Perception:
             is_key=is_key,
             method=self.settings.kfc_method,
         )
+        if on_gate is not None:
+            on_gate(gate)
         if not is_key:
             return Result(gate, None, None, tuple(usable.notes), tuple(usable.problems))
         # Cameras missing now keep their older key encoding, so they compare next time.

@@ -46,7 +46,7 @@ def serve(node: Node, perception: Perception) -> None:
             continue
         node.counters["frames"] += 1
         try:
-            result = perception.process(event.message, goal_text)
+            result = perception.process(event.message, goal_text, on_gate=gate_pub.put)
         except Exception:  # a bug on one frame set must not take the robot's eyes away
             node.counters["problem:internal_error"] += 1
             if node.counters["problem:internal_error"] == 1:
@@ -58,7 +58,6 @@ def serve(node: Node, perception: Perception) -> None:
             node.counters[f"skipped:{result.skipped}"] += 1
             node.log.warning("frame set %d skipped: %s", event.message.seq, "; ".join(result.notes))
             continue
-        gate_pub.put(result.gate)
         if result.scene is not None:
             scene_pub.put(result.scene)
             node.counters["key_frames"] += 1

@@ -70,6 +70,7 @@ class RuleBackend:
     def __init__(self, settings: ReasonerSettings, clock: Callable[[], float] = time.perf_counter) -> None:
         self.settings = settings
         self.clock = clock
+        self._pending: dict[str, rules.Direction | None] = {}  # per goal id: the trip's memory
 
     def make_table(self, request: TableRequest, should_stop: StopCheck = _never) -> ConditionActionTable:
         started = self.clock()
@@ -82,8 +83,13 @@ class RuleBackend:
         started = self.clock()
         destination = request.table.destination_text if request.table is not None else None
         choice = rules.decide(
-            request.goal, request.scene, destination_text=destination, turn_degrees=_turn(self.settings)
+            request.goal,
+            request.scene,
+            destination_text=destination,
+            turn_degrees=_turn(self.settings),
+            pending=self._pending.get(request.goal.id),
         )
+        self._pending = {request.goal.id: choice.pending}  # one trip at a time
         total = self.clock() - started
         return Decision(
             seq=request.scene.seq,

@@ -180,6 +180,13 @@ def action_for(direction: Direction, turn_degrees: int = 90) -> Action:
 class RuleDecision:
     action: Action
     reason: str
+    pending: Direction | None = None  # a sign's turn still to take once that side opens
+
+
+# Signs are read as written for the traveller they face: one mounted on the right-hand wall
+# or straight ahead (the keep-right convention of the simulator and most buildings). A sign
+# on the left wall faces the other direction of travel, and its arrows would mislead.
+SIGN_CAMERAS: tuple[str, ...] = ("front", "right")
 
 
 def decide(
@@ -188,8 +195,13 @@ def decide(
     *,
     destination_text: str | None = None,
     turn_degrees: int = 90,
+    pending: Direction | None = None,
+    sign_cameras: Sequence[str] = SIGN_CAMERAS,
 ) -> RuleDecision:
-    """Choose an action from the goal and System One's text cues alone."""
+    """Choose an action from the goal and System One's text cues alone.
+
+    ``pending`` is the trip's memory: a turn a sign asked for before that side was open (the
+    sign stands before the junction, so it is out of view by the time the branch opens)."""
     room = goal_room(goal, destination_text)
     floor = floor_by_direction(scene.spatial)
     ahead = floor_ahead(scene.spatial)
@@ -206,7 +218,7 @@ def decide(
         cited: dict[Direction, tuple[float, Sign]] = {}
         for text in scene.texts:
             sign = parse_sign(text)
-            if sign is None:
+            if sign is None or text.camera not in sign_cameras:
                 continue
             weight = text.confidence * (1.5 if text.camera == "front" else 1.0)
             if sign.lists(room):
@@ -223,8 +235,13 @@ def decide(
                 return RuleDecision(
                     action_for("forward"),
                     f"{where} and points {best}, but the {best} is not open yet: approach the junction",
+                    pending=best,
                 )
             return RuleDecision(action_for(best, turn_degrees), f"{where} and points {best}")
+        if pending is not None and pending in open_dirs:
+            return RuleDecision(
+                action_for(pending, turn_degrees), f"the {pending} is open now, as the last sign said"
+            )
         if plates:
             # A far plate of the goal: head toward the camera that sees it, if that way is open.
             t = plates[0]
@@ -239,7 +256,9 @@ def decide(
     if not open_dirs:
         return RuleDecision(action_for("back"), "no open floor ahead, left or right: turn back")
     if "forward" in open_dirs:  # no cue says turn: keep going, as a person would
-        return RuleDecision(action_for("forward"), "no sign for the goal; the corridor goes on ahead")
+        return RuleDecision(
+            action_for("forward"), "no sign for the goal; the corridor goes on ahead", pending=pending
+        )
     best = max(open_dirs, key=lambda d: floor[d])
     return RuleDecision(
         action_for(best, turn_degrees), f"no sign for the goal; most open floor is {best} ({floor[best]:.2f})"
@@ -259,13 +278,19 @@ def make_table(goal: Goal, *, request_id: str, turn_degrees: int = 90) -> Condit
     turn_r = Action(kind=ActionKind.CW, degrees=float(turn_degrees))
     turn_l = Action(kind=ActionKind.CCW, degrees=float(turn_degrees))
     forward = Action(kind=ActionKind.FORWARD)
+    # As the paper's tables (Figure 7): openings map to turns, so a junction, where several
+    # rows hold at once, is a turnover; the dead-end row says what makes it a dead end.
     pairs = [
-        ("There is a floor on the front side.", forward),
-        ("A straight hallway on the front side.", forward),
+        ("There is a floor on the front side, distant.", forward),
+        ("A hallway opens on the left side.", turn_l),
+        ("A hallway opens on the right side.", turn_r),
         (f"A sign listing room {label} with an arrow to the left.", turn_l),
         (f"A sign listing room {label} with an arrow to the right.", turn_r),
         (f"A sign listing room {label} with an arrow straight ahead.", forward),
-        ("A wall is on the front side, immediate.", Action(kind=ActionKind.TURN_BACK)),
+        (
+            "A wall is on the front side, immediate, and no hallway on the front, left or right.",
+            Action(kind=ActionKind.TURN_BACK),
+        ),
         (f"The door plate '{label}' is close.", Action(kind=ActionKind.IDLE)),
     ]
     return ConditionActionTable(

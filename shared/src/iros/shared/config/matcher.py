@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
@@ -77,6 +78,12 @@ class MatcherSettings(Settings):
         default=30.0,
         description="after the retries are spent, ask again this often, so a reasoner that "
         "comes back mid-trip is used without an operator",
+    )
+    state_dir: Path | None = Field(
+        default=None,
+        description="folder where the current trip (goal + condition-action table) is saved, so "
+        "a restarted matcher resumes it instead of asking System Two for a new table; "
+        "None: the trip lives in memory only",
     )
     frame_history: int = Field(
         default=16, ge=1, le=256, description="frame sets kept to send the images a scene came from"

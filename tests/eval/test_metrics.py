@@ -1,0 +1,131 @@
+"""The §6 metrics on hand-made episode records."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from iros.eval.metrics import confusion, junction_encounters, occupancy, summarise
+from iros.eval.records import DecisionRecord, EpisodeRecord, FrameRecord
+
+pytestmark = pytest.mark.unit
+
+
+def frame(
+    seq: int,
+    *,
+    key: bool = True,
+    need: bool = False,
+    took: bool = False,
+    label: str = "Forward",
+    decided: str | None = "Forward",
+    junction: str | None = None,
+) -> FrameRecord:
+    return FrameRecord(
+        seq=seq,
+        t=float(seq),
+        x=0.0,
+        y=0.0,
+        yaw=0.0,
+        is_key=key,
+        label_action=label,
+        label_turnover=need,
+        junction=junction if need else None,
+        distance_to_goal=5.0,
+        turnover_taken=took,
+        decided=decided,
+        decided_source="system1",
+    )
+
+
+def decision(seq: int, source: str, latency: float) -> DecisionRecord:
+    return DecisionRecord(
+        seq=seq, t=float(seq), action="Forward", source=source, latency_s=latency, x=0.0, y=0.0, yaw=0.0
+    )
+
+
+def episode(
+    frames: list[FrameRecord],
+    decisions: list[DecisionRecord],
+    *,
+    success: bool = True,
+    time_s: float = 100.0,
+    dist: float = 20.0,
+    calls: int = 4,
+) -> EpisodeRecord:
+    return EpisodeRecord(
+        variant="iros",
+        preset="tiny",
+        goal="306",
+        seed=0,
+        success=success,
+        arrived=success,
+        sim_time_s=time_s,
+        distance_m=dist,
+        route_length_m=21.0,
+        final_distance_to_goal_m=1.0,
+        vlm_calls=calls,
+        collisions=0,
+        wall_s=1.0,
+        end_reason="idle (arrival)",
+        frames=frames,
+        decisions=decisions,
+    )
+
+
+def test_confusion_counts_key_frames_only_and_gives_recall() -> None:
+    frames = [
+        frame(1, need=True, took=True),
+        frame(2, need=True, took=False),
+        frame(3, need=False, took=True),
+        frame(4, need=False, took=False),
+        frame(5, need=False, took=False),
+        frame(6, key=False, need=True, took=False),  # not a scene: never reached the matcher
+    ]
+    c = confusion(frames)
+    assert c.matrix() == [[1, 1], [1, 2]]
+    assert c.recall == pytest.approx(0.5)
+    assert c.accuracy == pytest.approx(3 / 5)
+    assert c.false_positive_rate == pytest.approx(1 / 3)
+
+
+def test_a_junction_seen_over_several_frames_is_one_needed_turnover() -> None:
+    frames = [
+        frame(1),
+        frame(2, need=True, junction="j1", took=False),
+        frame(3, key=False, need=True, junction="j1"),
+        frame(4, need=True, junction="j1", took=True),
+        frame(5),
+        frame(6, need=True, junction="j2", took=False),
+        frame(7, need=True, junction="j3", took=True),
+    ]
+    assert junction_encounters(frames) == [("j1", True), ("j2", False), ("j3", True)]
+
+
+def test_summary_accuracy_occupancy_time_and_calls_per_metre() -> None:
+    a = episode(
+        [frame(1), frame(2, label="CW(90)", decided="Forward"), frame(3, decided=None)],
+        [decision(1, "system1", 0.8), decision(2, "system2", 18.0), decision(3, "arrival", 0.8)],
+        time_s=100.0,
+        dist=20.0,
+        calls=3,
+    )
+    b = episode([frame(1)], [decision(1, "system1", 0.7)], success=False, time_s=50.0, dist=5.0, calls=2)
+    s = summarise("iros", [a, b])
+    assert s.accuracy == pytest.approx(2 / 4)  # a wrong turn and an undecided frame count against it
+    assert s.system_one_share == pytest.approx(3 / 4)
+    assert occupancy([a, b]) == {"arrival": 0.25, "system1": 0.5, "system2": 0.25}
+    assert s.success_rate == pytest.approx(0.5)
+    assert s.time_per_m == pytest.approx(150.0 / 25.0)
+    assert s.time_per_m_success == pytest.approx(100.0 / 20.0)
+    assert s.vlm_calls_per_m == pytest.approx(5 / 25.0)
+    assert s.decision_latency_s["system2"]["p50"] == pytest.approx(18.0)
+    assert s.decision_latency_s["system1"]["n"] == 2
+
+
+def test_records_round_trip_through_json() -> None:
+    a = episode([frame(1, need=True, junction="j", took=True)], [decision(1, "system2", 18.0)])
+    a.path = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.1)]
+    back = EpisodeRecord.from_json(json.loads(json.dumps(a.to_json())))
+    assert back == a

@@ -1,0 +1,103 @@
+"""SIGKILL each service in turn mid-trip: the base stops, and the trip resumes after a restart.
+
+One stack for the module (starting five services costs ~15 s of a 2-core machine): each
+test waits for the base to move, kills one service, reads the stop from the simulated
+base's own log, checks that no other service went down, restarts the killed one and waits
+for decisions and motion again, with no operator action.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from tests.reliability.figures import report
+from tests.reliability.harness import SERVICES, FaultStack, fault_stack, trip_underway, wait_for
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+DEADMAN_S = 1.5
+CMD_TTL_S = 0.3
+MARGIN_S = 0.6  # control period + the simulator's 10 Hz integration tick + a loaded 2-core CPU
+OVERRIDES = {
+    # The camera is required too (docs/reliability.md): without it the robot is blind, and the
+    # deadman alone would let it drive on for perception's latency + deadman_s (3.6 s measured
+    # on a loaded 2-core machine) on the last frame's scene.
+    "executor": {
+        "deadman_s": DEADMAN_S,
+        "cmd_ttl_s": CMD_TTL_S,
+        "required_services": ["camera", "perception", "matcher"],
+    },
+    "matcher": {"think_deadline_s": 8.0},
+}
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[FaultStack]:
+    with fault_stack(tmp_path_factory.mktemp("kill"), OVERRIDES) as running:
+        trip_underway(running)
+        yield running
+
+
+NEXT_TURNOVER_S = 1.5  # perception's key frames, at most this far apart while driving
+
+
+def _stop_bound(service: str) -> float:
+    # The executor's own death is caught by the base: its last command's TTL runs out.
+    if service == "executor":
+        return CMD_TTL_S + MARGIN_S
+    # Without System Two the robot may go on under System One; it stops at the next
+    # turnover, whose Hold the matcher publishes at once.
+    if service == "reasoner":
+        return NEXT_TURNOVER_S + DEADMAN_S + MARGIN_S
+    return DEADMAN_S + MARGIN_S
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize("service", ["perception", "matcher", "reasoner", "executor", "camera"])
+def test_sigkill_stops_the_base_and_a_restart_resumes_the_trip(stack: FaultStack, service: str) -> None:
+    others = [s for s in SERVICES if s != service]
+    stack.wait_moving(60.0)
+    killed_at = stack.kill(service)
+    bound = _stop_bound(service)
+
+    if service == "camera":
+        # The simulated base dies with the camera process; what must stop is the executor's
+        # output: the deadman (no scenes, no decisions) turns every command into a stop.
+        wait_for(
+            lambda: stack.observed.since("commands", killed_at + bound),
+            bound + 3.0,
+            "executor commands after the camera died",
+        )
+        late = stack.observed.since("commands", killed_at + bound)
+        moving = [c for c in late if not c.is_stop()]
+        assert not moving, f"executor still commands motion {bound:g} s after the camera died: {moving[:3]}"
+        with stack.observed.lock:
+            motion = [t for t, c in stack.observed.commands if t >= killed_at and not c.is_stop()]
+        latency = (max(motion) - killed_at) if motion else 0.0  # the last motion command
+    else:
+        wait_for(
+            lambda: stack.stopped_at(killed_at) is not None, bound + 3.0, f"base stopped after {service} died"
+        )
+        stopped = stack.stopped_at(killed_at)
+        assert stopped is not None
+        latency = max(0.0, stopped - killed_at)
+        time.sleep(0.5)
+        assert not stack.is_moving(), f"base moved again with {service} dead:\n{stack.motion(killed_at)}"
+    report(f"SIGKILL {service}", "stop latency", latency, bound)
+    assert latency <= bound, f"base stopped {latency:.2f} s after {service} died (bound {bound:g} s)"
+    assert not {s: c for s, c in stack.exited().items() if s in others}, stack.log_tail()
+
+    stack.start(service)
+    stack.wait_alive([service], timeout=90.0)
+    back = time.time()
+    wait_for(lambda: stack.observed.count("decisions", back) > 0, 60.0, f"decisions after {service} restart")
+    resumed = wait_for(
+        lambda: any(e["event"] == "moving" for e in stack.motion(back)),
+        90.0,
+        f"the base moving again after {service} restart\n{stack.log_tail()}",
+    )
+    report(f"SIGKILL {service}", "resume after restart", resumed, 90.0)
+    assert not {s: c for s, c in stack.exited().items()}, stack.log_tail()

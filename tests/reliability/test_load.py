@@ -1,0 +1,157 @@
+"""A burst of 1,000 frame sets/s for 10 s into a running trip: perception becomes a subscriber
+hundreds of times slower than its input.
+
+What must hold: frames are dropped oldest-first (perception always works on a frame set
+offered moments ago, never on a backlog), no queue grows (every service's peak RSS stays
+within start + 200 MiB and perception's median RSS does not drift; sampled from /proc),
+and the control loop keeps its rate (base/cmd at control_hz, executor/state at state_hz)
+with decisions still timely.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from iros.shared.codec import decode, encode
+from iros.shared.messages import FrameSet, GateScore
+from tests.reliability.figures import report
+from tests.reliability.harness import SERVICES, fault_stack, rss_mb, trip_underway, wait_for
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+BURST_HZ = 1000.0
+BURST_S = 10.0
+RSS_BOUND_MB = 200.0  # peak over the start; perception's OCR passes alone swing ~100 MiB
+FLAT_BOUND_MB = 30.0
+CONTROL_HZ = 20.0
+STATE_HZ = 5.0
+LAG_BOUND_S = 2.0  # newest-first: the frame perception works on was offered at most this long ago
+
+
+def _one_frame_set(session: zenoh.Session, key: str, timeout: float = 10.0) -> FrameSet:
+    got: list[FrameSet] = []
+    sub = session.declare_subscriber(key, lambda s: got.append(decode(s.payload.to_bytes(), FrameSet)))
+    try:
+        wait_for(lambda: got, timeout, "a frame set from the simulator")
+    finally:
+        sub.undeclare()
+    return got[0]
+
+
+@pytest.mark.timeout(200)
+def test_a_frame_burst_drops_oldest_first_keeps_memory_flat_and_the_control_loop_on_time(
+    tmp_path: Path,
+) -> None:
+    overrides = {
+        "camera": {"width": 160, "height": 120},
+        "executor": {"control_hz": CONTROL_HZ, "state_hz": STATE_HZ},
+        "matcher": {"think_deadline_s": 8.0},
+    }
+    with fault_stack(tmp_path, overrides) as stack:
+        trip_underway(stack)
+        assert stack.session is not None
+        template = _one_frame_set(stack.session, stack.keys.frames)
+        start_rss = {s: rss_mb(stack.pid(s)) for s in SERVICES}
+        peak = dict(start_rss)
+        gates: list[tuple[float, GateScore]] = []
+        gate_sub = stack.session.declare_subscriber(
+            stack.keys.gate,
+            lambda s: gates.append((time.monotonic(), decode(s.payload.to_bytes(), GateScore))),
+        )
+        offered_at: dict[int, float] = {}
+        sampling = threading.Event()
+        series: list[tuple[float, float]] = []
+
+        def sample_rss() -> None:
+            while not sampling.is_set():
+                for s in SERVICES:
+                    peak[s] = max(peak[s], rss_mb(stack.pid(s)))
+                series.append((time.monotonic(), rss_mb(stack.pid("perception"))))
+                time.sleep(0.1)
+
+        sampler = threading.Thread(target=sample_rss, daemon=True)
+        sampler.start()
+        pub = stack.session.declare_publisher(
+            stack.keys.frames,
+            reliability=zenoh.Reliability.BEST_EFFORT,
+            congestion_control=zenoh.CongestionControl.DROP,
+        )
+        first_seq = 10_000_000  # far above the simulator's numbering
+        burst_from, burst_wall = time.monotonic(), time.time()
+        n = 0
+        while (now := time.monotonic()) < burst_from + BURST_S:
+            due = int((now - burst_from) * BURST_HZ)
+            while n <= due:
+                seq = first_seq + n
+                offered_at[seq] = time.monotonic()
+                pub.put(encode(template.model_copy(update={"seq": seq, "stamp": time.time()})))
+                n += 1
+            time.sleep(0.0005)
+        burst_end, burst_end_wall = time.monotonic(), time.time()
+        time.sleep(1.0)
+        sampling.set()
+        sampler.join(2.0)
+        pub.undeclare()
+        gate_sub.undeclare()
+
+        offered_rate = n / (burst_end - burst_from)
+        report("frame burst", "frame sets offered per second", offered_rate, BURST_HZ, "Hz")
+        assert offered_rate >= 0.8 * BURST_HZ, f"the test could only offer {offered_rate:.0f} frame sets/s"
+        assert stack.exited() == {}, stack.log_tail()
+
+        # Memory: nothing queued without bound.
+        growth = {s: peak[s] - start_rss[s] for s in SERVICES}
+        for s in SERVICES:
+            report("frame burst", f"peak RSS growth of {s}", growth[s], RSS_BOUND_MB, "MiB")
+        assert all(g < RSS_BOUND_MB for g in growth.values()), growth
+        # Flat, not just bounded: perception's RSS breathes with each OCR pass (tens of MiB)
+        # but its floor at the end of the burst is where it was at the start.
+        early = sorted(m for t, m in series if t < burst_from + 3.0)
+        late = sorted(m for t, m in series if burst_end - 3.0 <= t <= burst_end)
+        drift = late[len(late) // 2] - early[len(early) // 2]
+        report(
+            "frame burst", "perception RSS drift (median, last 3 s - first 3 s)", drift, FLAT_BOUND_MB, "MiB"
+        )
+        assert drift < FLAT_BOUND_MB, f"perception's memory grew {drift:.0f} MiB during the burst"
+
+        # Oldest-first drops: perception works on the newest frame set, not a backlog.
+        burst_gates = [(t, g) for t, g in gates if g.seq >= first_seq]
+        assert len(burst_gates) >= 3, f"perception processed {len(burst_gates)} burst frame sets"
+        seqs = [g.seq for _, g in burst_gates]
+        assert seqs == sorted(seqs), "perception processed frame sets out of order"
+        assert len(seqs) < 0.2 * n, "perception kept up with 1,000 frame sets/s: no slow subscriber here"
+        lags = [t - offered_at[g.seq] for t, g in burst_gates]
+        worst = max(lags)
+        report(
+            "frame burst",
+            f"perception lag behind the newest frame ({len(seqs)} of {n} processed)",
+            worst,
+            LAG_BOUND_S,
+        )
+        assert worst <= LAG_BOUND_S, f"perception worked on frames up to {worst:.2f} s old: a queue"
+
+        # The control loop keeps its rate through the burst.
+        cmd_rate = stack.observed.count("commands", burst_wall) - stack.observed.count(
+            "commands", burst_end_wall
+        )
+        cmd_rate /= burst_end_wall - burst_wall
+        state_rate = stack.observed.count("states", burst_wall) - stack.observed.count(
+            "states", burst_end_wall
+        )
+        state_rate /= burst_end_wall - burst_wall
+        report("frame burst", "base/cmd rate (control_hz 20)", cmd_rate, CONTROL_HZ, "Hz")
+        report("frame burst", "executor/state rate (state_hz 5)", state_rate, STATE_HZ, "Hz")
+        assert cmd_rate >= 0.8 * CONTROL_HZ, f"control loop fell to {cmd_rate:.1f} Hz"
+        assert state_rate >= 0.8 * STATE_HZ, f"executor/state fell to {state_rate:.1f} Hz"
+        decided = [
+            d for d in stack.observed.since("decisions", burst_wall) if d.source in ("system1", "arrival")
+        ]
+        if decided:
+            slowest = max(d.latency_ms for d in decided) / 1000.0
+            report("frame burst", "slowest System One decision (scene in -> decision out)", slowest, 1.0)
+            assert slowest <= 1.0
