@@ -20,6 +20,7 @@ from __future__ import annotations
 import collections
 import json
 import logging
+import os
 import signal
 import threading
 import time
@@ -574,6 +575,27 @@ def _install_signal_handlers(stop: threading.Event) -> None:
     signal.signal(signal.SIGINT, handler)
 
 
+PARENT_ENV = "IROS_EXIT_WITH_PARENT"
+
+
+def _exit_with_parent(node: Node) -> None:
+    """Under `iros up`/`iros demo` (which set IROS_EXIT_WITH_PARENT to their pid), stop when that
+    parent is gone: a killed launcher must not leave orphaned services driving the robot."""
+    parent = os.environ.get(PARENT_ENV)
+    if not parent or not parent.isdigit():
+        return
+
+    def watch() -> None:
+        while node.running:
+            if os.getppid() != int(parent):
+                node.log.warning("parent process %s is gone: stopping", parent)
+                node.stop()
+                return
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 def run_service(service: str, config: Config, body: Callable[[Node], None]) -> int:
     """Open a node, run ``body`` until it returns or a signal stops it, close; exit code."""
     try:
@@ -581,6 +603,7 @@ def run_service(service: str, config: Config, body: Callable[[Node], None]) -> i
     except ConnectionError as exc:
         logging.getLogger(f"iros.{service}").error("%s", exc)
         return 3
+    _exit_with_parent(node)
     try:
         body(node)
     except Exception:

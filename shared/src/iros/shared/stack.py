@@ -55,6 +55,7 @@ class Stack:
         env.update(self.extra_env)
         env["IROS__ZENOH__CONNECT"] = f"[{self.endpoint}]"
         env["IROS__ZENOH__MODE"] = "client"
+        env["IROS_EXIT_WITH_PARENT"] = str(os.getpid())  # children stop if we are killed
         if self.config_path is not None:
             env["IROS_CONFIG"] = str(self.config_path)
         width = max(len(s) for s in self.services)
