@@ -24,4 +24,5 @@ perception:
 reasoner:
   backend: rules              # the rule-based reasoner over the same text cues
 executor:
+  required_services: [camera, perception, matcher]  # a dead camera stops the robot at once
   deadman_s: 5.0              # a 2-core CPU takes seconds per key frame (OCR); the robot's GPU does not

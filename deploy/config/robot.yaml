@@ -21,3 +21,6 @@ reasoner:
   model: { path: /models/gemma-3-4b-it, dtype: bfloat16, device: cuda }
 matcher:
   text_model: { path: /models/all-MiniLM-L6-v2, device: cpu }
+executor:
+  driver: serial
+  required_services: [camera, perception, matcher]

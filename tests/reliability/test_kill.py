@@ -41,18 +41,25 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[FaultStack]:
         yield running
 
 
-NEXT_TURNOVER_S = 1.5  # perception's key frames, at most this far apart while driving
-
-
 def _stop_bound(service: str) -> float:
     # The executor's own death is caught by the base: its last command's TTL runs out.
     if service == "executor":
         return CMD_TTL_S + MARGIN_S
-    # Without System Two the robot may go on under System One; it stops at the next
-    # turnover, whose Hold the matcher publishes at once.
+    # Without System Two the robot may go on under System One; it must stop at the first
+    # turnover after the kill (measured from that turnover, see below): the matcher publishes
+    # its Hold at once and no answer ever comes.
     if service == "reasoner":
-        return NEXT_TURNOVER_S + DEADMAN_S + MARGIN_S
+        return CMD_TTL_S + MARGIN_S
     return DEADMAN_S + MARGIN_S
+
+
+def _first_turnover_after(stack: FaultStack, since: float) -> float:
+    def turnover_times() -> list[float]:
+        with stack.observed.lock:
+            return [t for t, d in stack.observed.decisions if t >= since and d.turnover]
+
+    wait_for(turnover_times, 90.0, "a turnover after the reasoner died")
+    return min(turnover_times())
 
 
 @pytest.mark.timeout(150)
@@ -78,12 +85,13 @@ def test_sigkill_stops_the_base_and_a_restart_resumes_the_trip(stack: FaultStack
             motion = [t for t, c in stack.observed.commands if t >= killed_at and not c.is_stop()]
         latency = (max(motion) - killed_at) if motion else 0.0  # the last motion command
     else:
+        since = _first_turnover_after(stack, killed_at) if service == "reasoner" else killed_at
         wait_for(
-            lambda: stack.stopped_at(killed_at) is not None, bound + 3.0, f"base stopped after {service} died"
+            lambda: stack.stopped_at(since) is not None, bound + 3.0, f"base stopped after {service} died"
         )
-        stopped = stack.stopped_at(killed_at)
+        stopped = stack.stopped_at(since)
         assert stopped is not None
-        latency = max(0.0, stopped - killed_at)
+        latency = max(0.0, stopped - since)
         time.sleep(0.5)
         assert not stack.is_moving(), f"base moved again with {service} dead:\n{stack.motion(killed_at)}"
     report(f"SIGKILL {service}", "stop latency", latency, bound)

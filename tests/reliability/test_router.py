@@ -65,7 +65,7 @@ def _gpu_box_router(listen: str, robot_router: str) -> zenoh.Session:
     return zenoh.open(zenoh_config(settings, mode="router"))
 
 
-@pytest.mark.timeout(240)
+@pytest.mark.timeout(280)
 def test_a_cut_link_to_a_remote_reasoner_holds_the_robot_and_recovers(tmp_path: Path) -> None:
     gpu_endpoint = f"tcp/127.0.0.1:{free_port()}"
     overrides = {"matcher": {"think_deadline_s": 4.0, "table_retry_interval_s": 5.0}}
@@ -80,18 +80,27 @@ def test_a_cut_link_to_a_remote_reasoner_holds_the_robot_and_recovers(tmp_path: 
             wait_for(
                 lambda: "reasoner" not in stack.alive(), 5.0, "the reasoner gone from the robot's router"
             )
-            # Turnovers now end in Hold: the matcher's own, then the timeout's.
+            # The next turnover (System One may drive a plain corridor meanwhile) ends in
+            # Hold: the matcher's own at once, then the timeout's after think_deadline_s.
             wait_for(
-                lambda: any(d.source == "timeout" for d in stack.observed.since("decisions", cut)),
-                4.0 + 10.0,
+                lambda: any(d.turnover for d in stack.observed.since("decisions", cut)),
+                90.0,
+                "a turnover with the reasoner cut off",
+            )
+            turned = min(t for t, d in stack.observed.decisions if t >= cut and d.turnover)
+            held = wait_for(
+                lambda: any(d.source == "timeout" for d in stack.observed.since("decisions", turned)),
+                4.0 + 6.0,
                 "a timeout Hold with the reasoner cut off",
             )
-            time.sleep(4.0)
-            window = (cut + 4.0 + 1.5, time.time())
-            decisions = stack.observed.since("decisions", cut + 0.5)
+            report("reasoner link cut", "turnover to timeout Hold (think_deadline_s 4)", held, 10.0)
+            time.sleep(3.0)
+            window = (turned + 1.0, time.time())
+            decisions = stack.observed.since("decisions", turned)
             assert not _system2(stack, cut + 0.5), "System Two answered through a cut link"
-            holds = [d for d in decisions if d.action.kind.value == "hold"]
-            assert holds, "no Hold decisions during the cut"
+            assert all(
+                d.action.kind.value == "hold" for d in decisions if d.turnover or d.source == "timeout"
+            )
             driving = [d for d in decisions if d.source == "system1" and not d.turnover]
             moves = [e for e in stack.motion(window[0]) if e["event"] == "moving" and e["t"] <= window[1]]
             if not driving:  # System One alone may still drive a plain corridor

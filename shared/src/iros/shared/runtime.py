@@ -356,7 +356,10 @@ class Node:
         self._replies = _Queue(self, capacity=256, latest_wins=False)
         self._rr = 0
         self._closed = False
-        self._token = session.liveliness().declare_token(self.keys.health(service))
+        # The health token is declared when the service first waits for an event (or calls
+        # ready()): by then its subscriptions and queryables exist, so "alive" means "serving"
+        # and a goal sent on seeing the token is not lost.
+        self._token: zenoh.LivelinessToken | None = None
         # Diagnostics are answered on Zenoh's callback thread (small, non-blocking), so an
         # operator can read a busy service's counters while its loop is in a long step.
         self._diag = session.declare_queryable(self.keys.diag(service), self._on_diag_query)
@@ -378,7 +381,7 @@ class Node:
         session = open_session(config.zenoh, stop)
         node = cls(service, config, session, logger)
         node.stop_event = stop
-        logger.info("started; health token %s", node.keys.health(service))
+        logger.info("started")
         return node
 
     @property
@@ -403,7 +406,8 @@ class Node:
         for pub in self._publishers:
             pub.undeclare()
         self._diag.undeclare()
-        self._token.undeclare()
+        if self._token is not None:
+            self._token.undeclare()
         self.session.close()
         self.log.info("stopped")
 
@@ -445,8 +449,15 @@ class Node:
 
     # -- receiving
 
+    def ready(self) -> None:
+        """Declare the health token (idempotent): everything the service reads is declared."""
+        if self._token is None and not self._closed:
+            self._token = self.session.liveliness().declare_token(self.keys.health(self.service))
+            self.log.info("ready; health token %s", self.keys.health(self.service))
+
     def next_event(self, timeout: float | None = 0.1) -> Event | None:
         """The next pending event, waiting up to ``timeout`` s; None on timeout or stop."""
+        self.ready()
         deadline = None if timeout is None else time.monotonic() + timeout
         with self._cond:
             while True:
