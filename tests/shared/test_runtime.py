@@ -164,6 +164,8 @@ def test_malformed_query_gets_an_error_reply_and_is_counted(router: Router) -> N
 
 def test_liveliness_token_and_diagnostics(router: Router) -> None:
     with _node(router, "matcher") as node:
+        assert "matcher" not in router.alive()  # not serving yet: nothing declared
+        node.ready()
         router.wait_alive("matcher", timeout=3.0)
         node.counters["decisions"] += 3
         diag = _diag(node, "matcher")
