@@ -19,6 +19,7 @@ def main() -> None:
     with Node.open("matcher", config) as node:
         decisions = node.publisher(node.keys.decision, Decision)
         gates = node.publisher(node.keys.gate, GateScore)  # perception's heartbeat
+        node.ready()  # declare the "matcher" health token: this loop never waits for events
         seq = 0
         while node.running:
             seq += 1

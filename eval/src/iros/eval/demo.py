@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from iros.shared.config import Config, ConfigError, load_config
+from iros.shared.config import Config
 from iros.shared.messages import Decision, ExecutorState, Goal
 from iros.shared.runtime import Node, Received
 from iros.shared.stack import Stack
@@ -263,12 +263,9 @@ def _plot(preset: str, config: Config, progress: Progress, goal_room: str, path:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    try:
-        config = load_config(args.config)
-    except ConfigError as exc:
-        print(f"iros: {exc}", file=sys.stderr)
-        return 2
-    return run_demo(config, args, sys.stdout)
+    from iros.shared.cli import config_from_args
+
+    return run_demo(config_from_args(args), args, sys.stdout)
 
 
 def register(sub: Any) -> None:

@@ -35,9 +35,10 @@ def load_service(name: str) -> ServiceMain:
     return eps[name].load()
 
 
-def _config(args: argparse.Namespace) -> Config:
+def config_from_args(args: argparse.Namespace) -> Config:
+    """The config `--config` names (or $IROS_CONFIG): on a bad one, one line and exit 2."""
     try:
-        return load_config(args.config)
+        return load_config(getattr(args, "config", None))
     except ConfigError as exc:
         print(f"iros: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
@@ -47,7 +48,7 @@ def _config(args: argparse.Namespace) -> Config:
 
 
 def cmd_service(args: argparse.Namespace) -> int:
-    config = _config(args)
+    config = config_from_args(args)
     main = load_service(args.name)
     return main(config)
 
@@ -68,7 +69,7 @@ def alive_services(config: Config, timeout: float = 1.0) -> list[str]:
 
 
 def cmd_health(args: argparse.Namespace) -> int:
-    config = _config(args)
+    config = config_from_args(args)
     try:
         alive = alive_services(config, args.timeout)
     except ConnectionError as exc:
@@ -89,7 +90,7 @@ def cmd_health(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
-    config = _config(args)
+    config = config_from_args(args)
     from iros.shared.stack import Stack
 
     services = args.services.split(",") if args.services else config.up.services
@@ -116,7 +117,7 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    config = _config(args)
+    config = config_from_args(args)
     import yaml
 
     print(yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False), end="")
@@ -150,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from iros.shared.fieldops import register as register_fieldops
 
-    register_fieldops(sub, _config)
+    register_fieldops(sub, config_from_args)
     from iros.shared.security import register as register_security
 
     register_security(sub)
@@ -177,7 +178,7 @@ def service_cli(name: str) -> Callable[[], None]:
         parser = argparse.ArgumentParser(prog=f"iros-{name}")
         parser.add_argument("--config", "-c")
         args = parser.parse_args()
-        sys.exit(load_service(name)(_config(args)))
+        sys.exit(load_service(name)(config_from_args(args)))
 
     return run
 

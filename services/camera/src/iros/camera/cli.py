@@ -11,7 +11,7 @@ import threading
 import time
 from pathlib import Path
 
-from iros.shared.config import Config, ConfigError, load_config
+from iros.shared.cli import config_from_args
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -47,14 +47,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.set_defaults(func=cmd_replay)
 
 
-def _config(args: argparse.Namespace) -> Config:
-    try:
-        return load_config(getattr(args, "config", None))
-    except ConfigError as exc:
-        print(f"iros: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
 # --------------------------------------------------------------------------- sim
 
 
@@ -64,7 +56,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     from iros.camera.sim.graph import UnreachableGoalError
     from iros.camera.world_setup import rig_from
 
-    config = _config(args)
+    config = config_from_args(args)
     settings = config.camera.model_copy(
         update={k: v for k, v in (("width", args.width), ("height", args.height)) if v is not None}
     )
@@ -119,7 +111,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     from iros.shared.keys import Keys
     from iros.shared.runtime import open_session
 
-    config = _config(args)
+    config = config_from_args(args)
     keys = Keys(config.robot_id)
     stop = _stop_on_signals()
     try:
@@ -167,7 +159,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from iros.shared.keys import Keys
     from iros.shared.runtime import open_session
 
-    config = _config(args)
+    config = config_from_args(args)
     if not args.log.is_file():
         print(f"iros replay: {args.log}: no such MCAP file", file=sys.stderr)
         return 2

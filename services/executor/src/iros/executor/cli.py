@@ -7,8 +7,8 @@ import getpass
 import sys
 import time
 
+from iros.shared.cli import config_from_args
 from iros.shared.codec import DecodeError, decode, encode
-from iros.shared.config import Config, ConfigError, load_config
 from iros.shared.keys import Keys
 from iros.shared.messages import ExecutorState, OperatorReset
 
@@ -25,18 +25,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.set_defaults(func=cmd_state)
 
 
-def _config(args: argparse.Namespace) -> Config:
-    try:
-        return load_config(args.config)
-    except ConfigError as exc:
-        print(f"iros: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
 def cmd_reset(args: argparse.Namespace) -> int:
     from iros.shared.runtime import open_session
 
-    config = _config(args)
+    config = config_from_args(args)
     keys = Keys(config.robot_id)
     operator = args.operator or getpass.getuser() or "operator"
     try:
@@ -53,7 +45,7 @@ def cmd_reset(args: argparse.Namespace) -> int:
 def cmd_state(args: argparse.Namespace) -> int:
     from iros.shared.runtime import open_session
 
-    config = _config(args)
+    config = config_from_args(args)
     keys = Keys(config.robot_id)
     try:
         session = open_session(config.zenoh)

@@ -17,17 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from iros.matcher.arrival import destination_from_goal
+from iros.shared.cli import config_from_args
 from iros.shared.codec import encode
-from iros.shared.config import Config, ConfigError, load_config
-
-
-def _config(args: argparse.Namespace) -> Config:
-    try:
-        return load_config(getattr(args, "config", None))
-    except ConfigError as exc:
-        print(f"iros: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
 
 # --------------------------------------------------------------------------- iros goal
 
@@ -39,7 +30,7 @@ def cmd_goal(args: argparse.Namespace) -> int:
     from iros.shared.messages import Goal
     from iros.shared.runtime import open_session
 
-    config = _config(args)
+    config = config_from_args(args)
     try:
         goal = Goal(
             id=args.id or f"goal-{uuid.uuid4().hex[:8]}",
@@ -82,7 +73,7 @@ def cmd_trip(args: argparse.Namespace) -> int:
     from iros.shared.messages import TripRequest, TripState
     from iros.shared.runtime import open_session
 
-    config = _config(args)
+    config = config_from_args(args)
     key = Keys(config.robot_id).trip
     try:
         session = open_session(config.zenoh)
@@ -130,7 +121,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from iros.matcher.embedding import CachedEmbedder, load_text_embedder
     from iros.shared.models import ModelNotFound
 
-    config = _config(args)
+    config = config_from_args(args)
     settings = config.matcher
     threads = args.threads or settings.torch_threads
     if threads:
