@@ -38,13 +38,16 @@ def main() -> int:
     import numpy as np
     import torch
 
-    from iros.reasoner import rules
     from iros.reasoner.backends import VLMBackend
     from iros.reasoner.loading import LoadedVLM
-    from iros.reasoner.random_model import gemma3_processor, random_gemma3, tiny_gemma3_config
+    from iros.reasoner.random_model import (
+        gemma3_processor,
+        junction_think_request,
+        random_gemma3,
+        tiny_gemma3_config,
+    )
     from iros.shared.config import ReasonerSettings
-    from iros.shared.images import camera_image
-    from iros.shared.messages import FrameSet, Goal, OcrText, SceneDescription, SpatialFact, ThinkRequest
+    from iros.shared.messages import ThinkRequest
 
     torch.set_num_threads(args.threads)
     image_size, tokens_per_image = 64, 16
@@ -58,27 +61,10 @@ def main() -> int:
         model=model, processor=processor, directory=args.tokenizer, device="cpu", dtype="float32"
     )
 
-    goal = Goal(id="trip", text="go to room 306", destination_text="306")
-    table = rules.make_table(goal, request_id="table")
     rng = np.random.default_rng(0)
 
     def request(i: int) -> ThinkRequest:
-        cams = [
-            camera_image(name, rng.integers(0, 255, (240, 320, 3), dtype=np.uint8))
-            for name in ("left", "front", "right")
-        ]
-        scene = SceneDescription(
-            seq=i,
-            stamp=float(i),
-            spatial=[
-                SpatialFact(label="floor", camera="left", side="front", region="distant", coverage=0.3),
-                SpatialFact(label="floor", camera="right", side="front", region="distant", coverage=0.3),
-                SpatialFact(label="wall", camera="front", side="front", region="distant", coverage=0.6),
-            ],
-            texts=[OcrText(text="A301-A310 <-", camera="front", box=(0.4, 0.2, 0.6, 0.3), confidence=0.9)],
-        )
-        frames = FrameSet(seq=i, stamp=float(i), cameras=cams)
-        return ThinkRequest(request_id=f"r{i}", goal=goal, scene=scene, frames=frames, table=table)
+        return junction_think_request(i, rng, width=320, height=240)
 
     modes = {"cold": False, "reused": True}
     backends = {

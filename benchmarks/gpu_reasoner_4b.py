@@ -50,7 +50,6 @@ def main() -> int:
     import numpy as np
     from transformers import Gemma3Config, Gemma3ForConditionalGeneration
 
-    from iros.reasoner import rules
     from iros.reasoner.backends import VLMBackend
     from iros.reasoner.loading import LoadedVLM
     from iros.reasoner.random_model import (
@@ -58,11 +57,11 @@ def main() -> int:
         TINY_TOKENS_PER_IMAGE,
         gemma3_4b_config_kwargs,
         gemma3_processor,
+        junction_think_request,
         tiny_gemma3_config,
     )
     from iros.shared.config import ReasonerSettings
-    from iros.shared.images import camera_image
-    from iros.shared.messages import FrameSet, Goal, OcrText, SceneDescription, SpatialFact, ThinkRequest
+    from iros.shared.messages import ThinkRequest
 
     device, dtype = ("cpu", torch.float32) if args.smoke else ("cuda", torch.bfloat16)
     config = tiny_gemma3_config() if args.smoke else Gemma3Config(**gemma3_4b_config_kwargs())
@@ -89,32 +88,10 @@ def main() -> int:
         model=model, processor=processor, directory=args.tokenizer, device=device, dtype=dtype_name
     )
 
-    goal = Goal(id="trip", text="go to room 306", destination_text="306")
-    table = rules.make_table(goal, request_id="table")
     rng = np.random.default_rng(0)
 
     def request(i: int) -> ThinkRequest:
-        cams = [
-            camera_image(name, rng.integers(0, 255, (480, 640, 3), dtype=np.uint8))
-            for name in ("left", "front", "right")
-        ]
-        scene = SceneDescription(
-            seq=i,
-            stamp=float(i),
-            spatial=[
-                SpatialFact(label="floor", camera="left", side="front", region="distant", coverage=0.3),
-                SpatialFact(label="floor", camera="right", side="front", region="distant", coverage=0.3),
-                SpatialFact(label="wall", camera="front", side="front", region="distant", coverage=0.6),
-            ],
-            texts=[OcrText(text="A301-A310 <-", camera="front", box=(0.4, 0.2, 0.6, 0.3), confidence=0.9)],
-        )
-        return ThinkRequest(
-            request_id=f"r{i}",
-            goal=goal,
-            scene=scene,
-            frames=FrameSet(seq=i, stamp=float(i), cameras=cams),
-            table=table,
-        )
+        return junction_think_request(i, rng, width=640, height=480)
 
     paper = f"{PAPER_S[0]:g}-{PAPER_S[1]:g}"
     rows = []

@@ -131,3 +131,34 @@ def save_tiny_gemma3(directory: Path, tokenizer_dir: Path, *, seed: int = 0, **c
     model.save_pretrained(str(directory))
     processor.save_pretrained(str(directory))
     return directory
+
+
+def junction_think_request(index: int, rng: Any, *, width: int, height: int) -> Any:
+    """A timing workload: a think at a signed junction, three random camera images of
+    ``width`` x ``height``, the rule table for "go to room 306" (benchmarks, CPU and GPU)."""
+    from iros.reasoner import rules
+    from iros.shared.images import camera_image
+    from iros.shared.messages import FrameSet, Goal, OcrText, SceneDescription, SpatialFact, ThinkRequest
+
+    goal = Goal(id="trip", text="go to room 306", destination_text="306")
+    cams = [
+        camera_image(name, rng.integers(0, 255, (height, width, 3), dtype="uint8"))
+        for name in ("left", "front", "right")
+    ]
+    scene = SceneDescription(
+        seq=index,
+        stamp=float(index),
+        spatial=[
+            SpatialFact(label="floor", camera="left", side="front", region="distant", coverage=0.3),
+            SpatialFact(label="floor", camera="right", side="front", region="distant", coverage=0.3),
+            SpatialFact(label="wall", camera="front", side="front", region="distant", coverage=0.6),
+        ],
+        texts=[OcrText(text="A301-A310 <-", camera="front", box=(0.4, 0.2, 0.6, 0.3), confidence=0.9)],
+    )
+    return ThinkRequest(
+        request_id=f"r{index}",
+        goal=goal,
+        scene=scene,
+        frames=FrameSet(seq=index, stamp=float(index), cameras=cams),
+        table=rules.make_table(goal, request_id="table"),
+    )
