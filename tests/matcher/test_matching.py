@@ -6,9 +6,11 @@ import pytest
 
 from iros.matcher.embedding import CachedEmbedder, cosine_matrix
 from iros.matcher.matching import compile_table, match_literal, match_scene, match_structured, robot_direction
+from iros.shared.messages import OcrText, SceneDescription
 from tests.matcher.scenes import (
     BACK,
     FORWARD,
+    IDLE,
     LEFT,
     RIGHT,
     TURNS,
@@ -139,3 +141,18 @@ def test_robot_direction_of_zones() -> None:
     assert robot_direction("left", "right") is None  # looks back across the heading
     assert robot_direction("right", "front") == "right"
     assert robot_direction("right", "down") == "down"
+
+
+def with_text(text: OcrText) -> SceneDescription:
+    return corridor().model_copy(update={"texts": [text]})
+
+
+def test_a_neighbouring_door_plate_is_not_the_goal(minilm: CachedEmbedder) -> None:
+    # MiniLM puts '302' and '303' close together; a different number must never pass for the plate.
+    plates = table(("The door plate '303' is close.", IDLE), ("There is a floor on the front side.", FORWARD))
+    compiled = compile_table(plates, minilm)
+    for misread in ("302", "301", "30", "3O2"):
+        result = match_structured(with_text(ocr(misread, region="immediate")), compiled, minilm, THRESHOLD)
+        assert result.unique == FORWARD, misread
+    at_door = match_structured(with_text(ocr("303", region="immediate")), compiled, minilm, THRESHOLD)
+    assert IDLE in at_door.actions

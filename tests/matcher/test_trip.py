@@ -187,3 +187,25 @@ def test_new_goal_replaces_the_trip(minilm: CachedEmbedder) -> None:
     assert trip.on_table_reply(request.request.request_id, TURNS, None, now=3.0)[0].reason == "stale_table"
     # seq numbering starts afresh with the new trip
     assert thinks(trip.on_scene(corridor(seq=1)))
+
+
+def test_a_turnover_seen_while_holding_is_answered_by_the_reply(minilm: CachedEmbedder) -> None:
+    """The robot stands still for System Two; re-described frames of the same place must not
+    stop it there for another think once the reply has come."""
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    (first,) = thinks(trip.on_scene(t_junction(seq=1)))
+    assert thinks(trip.on_scene(t_junction(seq=2))) == []  # waits behind the first
+    answer = Decision(seq=1, stamp=1.0, action=LEFT, source="system2", reason="sign points left")
+    effects = trip.on_think_reply(first.request.request_id, answer, None, None)
+    # the answer goes out for the held scene too: the executor waits on its newest turnover
+    assert [(d.seq, d.action) for d in decisions(effects)] == [(1, LEFT), (2, LEFT)]
+    assert thinks(effects) == [] and not trip.think_in_flight
+    # without holding (the executor creeps), the waiting turnover is a new place and goes out
+    creeping = SETTINGS.model_copy(update={"drop_held_turnovers": False})
+    trip, request = started(minilm, creeping)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    (first,) = thinks(trip.on_scene(t_junction(seq=1)))
+    trip.on_scene(t_junction(seq=2))
+    (again,) = thinks(trip.on_think_reply(first.request.request_id, answer, None, None))
+    assert again.request.scene.seq == 2

@@ -87,6 +87,42 @@ def test_the_left_branch_yields_a_left_floor_sentence_only_near_it(world) -> Non
     assert not any("left side" in s or "right side" in s for s in floor_sentences(8.0))
 
 
+@pytest.mark.unit
+@pytest.mark.parametrize("from_rig", [True, False])
+def test_side_cameras_see_an_opening_only_at_the_branch(from_rig: bool) -> None:
+    """Door frames on a side wall vote for phantom VPs; with the VP carried over from the front
+    camera, a side camera reports floor toward its side only where the branch opens."""
+    from iros.matcher.matching import robot_direction
+
+    building = sim_building.make_building("tiny")
+    world = sim_world.SimWorld(building, building.start_pose, sim_world.CameraRig.default(320, 240))
+    perception = _perception(vp_from_rig=from_rig)
+
+    def side_floor(x: float) -> float:
+        perception.reset()
+        scene = perception.process(_at(world, x).frame_set(1, 0.0)).scene
+        assert scene is not None
+        return max(
+            (
+                f.coverage
+                for f in scene.spatial
+                if f.label == "floor"
+                and f.camera != "front"
+                and robot_direction(f.camera, f.side) == f.camera
+            ),
+            default=0.0,
+        )
+
+    straight = [side_floor(x) for x in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0)]
+    branch = [side_floor(x) for x in (13.5, 14.0, 14.5)]
+    perception.close()
+    if from_rig:
+        assert max(straight) < 0.05, straight  # below matcher.min_coverage: no phantom junction
+        assert min(branch) >= 0.1, branch
+    else:
+        assert max(straight) >= 0.05, straight  # the baseline: a phantom opening on a plain wall
+
+
 class _Collector:
     def __init__(self, kind: type) -> None:
         self.kind, self.items, self.cond = kind, [], threading.Condition()

@@ -9,7 +9,7 @@ import pytest
 
 from iros.perception.describe import dedup_texts
 from iros.perception.vanishing import VpSettings, detect_from_lines, floor_centre, vanishing_point
-from iros.perception.zones import ZoneSettings, locate, spatial_facts, zone_map
+from iros.perception.zones import ABOVE, ZoneSettings, locate, spatial_facts, zone_map
 from iros.shared import ade20k
 from iros.shared.messages import OcrText
 
@@ -53,12 +53,15 @@ def test_no_lines_falls_back_to_the_floor_centre_then_the_image_centre() -> None
 
 def test_zone_map_splits_the_view_along_rays_to_the_vp() -> None:
     zmap = zone_map(240, 320, (160.0, 120.0))
-    assert zmap.side[235, 160] == 3  # down: bottom centre
+    assert zmap.side[235, 100] == 3  # down: the floor beside the robot's path
     assert zmap.side[120, 5] == 1 and zmap.side[120, 315] == 2  # left / right
-    assert zmap.side[5, 160] == 0 and zmap.side[120, 160] == 0  # above and around the VP: front
-    assert zmap.immediate[235, 160] and not zmap.immediate[125, 160]
+    assert zmap.side[120, 160] == 0 and zmap.side[235, 160] == 0  # the VP box and the path below it
+    assert zmap.side[5, 160] == ABOVE and zmap.side[235, 40] == 3  # above: no facts; floor beside the path
+    assert zmap.immediate[235, 160] and not zmap.immediate[125, 160] and not zmap.immediate[5, 160]
     assert locate(10.0, 120.0, 240, 320, (160.0, 120.0)) == ("left", "immediate")
     assert locate(170.0, 125.0, 240, 320, (160.0, 120.0)) == ("front", "distant")
+    assert locate(160.0, 5.0, 240, 320, (160.0, 120.0)) == ("front", "distant")  # a sign up ahead
+    assert locate(160.0, 235.0, 240, 320, (160.0, 120.0)) == ("front", "immediate")  # on the path
 
 
 def test_a_vp_outside_the_image_still_gives_zones() -> None:
@@ -114,3 +117,27 @@ def test_vp_settings_require_enough_agreeing_lines() -> None:
     gray = np.asarray(view.rgb.mean(axis=2), np.uint8)
     assert detect_from_lines(gray) is not None
     assert detect_from_lines(gray, VpSettings(min_inliers=500)) is None
+
+
+@pytest.mark.unit
+def test_a_vanishing_point_carries_over_a_rigid_rig() -> None:
+    from iros.perception.vanishing import VanishingPoint, rig_consistent, rig_vanishing_point
+    from iros.shared.messages import Intrinsics
+
+    cam = Intrinsics(fx=160.0, fy=160.0, cx=160.0, cy=120.0)  # 320x240, 90° horizontal FOV
+    ahead = VanishingPoint(160.0, 120.0, "lines", 10, 0.8)
+    left = rig_vanishing_point(ahead, cam, 0.0, cam, 60.0)
+    right = rig_vanishing_point(ahead, cam, 0.0, cam, -60.0)
+    assert left is not None and right is not None and left.source == "rig"
+    # the heading lies 60° to the right of the left camera's axis: 160 + 160 tan 60° px
+    assert left.x == pytest.approx(160.0 + 160.0 * math.tan(math.radians(60.0)))
+    assert right.x == pytest.approx(160.0 - 160.0 * math.tan(math.radians(60.0)))
+    assert left.y == pytest.approx(120.0)
+    # a VP 20° to the right of the front axis: the right camera (yaw -60) sees it 40° left of its axis
+    turned = VanishingPoint(160.0 + 160.0 * math.tan(math.radians(20.0)), 120.0, "lines")
+    r = rig_vanishing_point(turned, cam, 0.0, cam, -60.0)
+    assert r is not None and r.x == pytest.approx(160.0 - 160.0 * math.tan(math.radians(40.0)))
+    assert rig_vanishing_point(ahead, cam, 0.0, cam, 120.0) is None  # behind that camera
+    # only a line-based front VP is carried over; otherwise each camera keeps its own
+    own = {"front": VanishingPoint(100.0, 120.0, "floor"), "left": VanishingPoint(5.0, 5.0, "lines")}
+    assert rig_consistent(own, {}) == own

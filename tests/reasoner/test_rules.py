@@ -147,3 +147,21 @@ def test_a_sign_on_the_left_wall_faces_the_other_way_and_is_not_followed() -> No
     assert rules.decide(GOAL, left_wall_sign).reason.startswith("no sign for the goal")
     right_wall_sign = t_junction(None).model_copy(update={"texts": [ocr("A301-A310 ->", camera="right")]})
     assert rules.decide(GOAL, right_wall_sign).action == Action.parse("CW(90)")
+    # the front camera sees the far left wall of a junction: that sign faces the other way too
+    far_left = ocr("A301-A310 ->").model_copy(update={"side": "left"})
+    ahead = ocr("A301-A310 ->").model_copy(update={"side": "front"})
+    assert rules.decide(GOAL, t_junction(None).model_copy(update={"texts": [far_left]})).reason.startswith(
+        "no sign for the goal"
+    )
+    assert rules.decide(GOAL, t_junction(None).model_copy(update={"texts": [ahead]})).action == Action.parse(
+        "CW(90)"
+    )
+
+
+def test_a_range_written_high_to_low_is_a_misread_not_a_sign() -> None:
+    # '301-303 ->' read as '381-303 ->' must not send a robot bound for 306 to the right
+    assert rules.parse_sign(ocr("381-303 ->")) is None
+    assert rules.parse_sign(ocr("301-303 ->")) is not None
+    goal = Goal(id="g", text="go to room 306")
+    misread = t_junction(None).model_copy(update={"texts": [ocr("381-303 ->", camera="right")]})
+    assert rules.decide(goal, misread).reason.startswith("no sign for the goal")

@@ -14,7 +14,8 @@ The same classes the services wrap — :class:`~iros.perception.pipeline.Percept
 
 While the robot stands still the simulator's last rendering is reused (the view is the
 same; only the sensor noise pattern would change), and a frame that perception already
-found to be no key frame is not processed again: both only save time.
+found to be no key frame is not processed again until perception's refresh interval is
+due (``perception.kfc_max_interval_s``): both only save time.
 """
 
 from __future__ import annotations
@@ -309,7 +310,11 @@ def run_episode(
         pose = world.pose
         assert pose is not None
         t0 = wall_clock()
-        if shown is last_nonkey_views:
+        interval = perception.settings.kfc_max_interval_s
+        refresh_due = (
+            interval > 0 and perception.key_stamp is not None and now - perception.key_stamp >= interval
+        )
+        if shown is last_nonkey_views and not refresh_due:
             result = Result(gate=None)  # same image, same non-key verdict: skip the work
             frames = None
         else:

@@ -17,6 +17,7 @@ turnover to System Two.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -46,6 +47,7 @@ from iros.shared.messages import (
 )
 
 MatcherKind = Literal["structured", "literal"]
+_DIGITS = re.compile(r"\d")
 
 
 def robot_direction(camera: CameraName, side: Side) -> Side | None:
@@ -272,7 +274,14 @@ def _cue_evidence(cue: TextCue, cue_vec: np.ndarray, view: _SceneView) -> _Evide
             continue
         exact = pattern in f" {normalise_text(text.text)} "
         listed = arrow is not None and room is not None and room_in_range(room, body)
-        score = 1.0 if exact or listed else float(sim)
+        if exact or listed:
+            score = 1.0
+        elif room is not None and _DIGITS.search(body):
+            # Another number is another room: '302' is not the plate of 303, however close
+            # their embeddings (MiniLM puts them at ~0.9), and a partial read ('30') is no proof.
+            score = 0.0
+        else:
+            score = float(sim)
         if score > best.score:
             best = _Evidence(score, text.sentence())
     return best

@@ -289,7 +289,22 @@ class Trip:
             )
         if self._pending is not None:
             pending, self._pending = self._pending, None
-            if pending.scene.seq > self._last_final_seq:
+            answer = next((e.decision for e in effects if isinstance(e, PublishDecision)), None)
+            held = self.settings.hold_on_turnover and self.settings.drop_held_turnovers
+            if held and answer is not None and answer.source == "system2" and pending.scene.seq > answer.seq:
+                # Captured while the robot stood still for this very reply: the same place, now
+                # answered. The answer goes out again under its seq (the executor waits on the
+                # newest turnover); asking again would stop the robot for another System Two latency.
+                effects += self._final(
+                    answer.model_copy(
+                        update={
+                            "seq": pending.scene.seq,
+                            "stamp": pending.scene.stamp,
+                            "reason": f"seen while holding for scene {answer.seq}: {answer.reason}"[:2048],
+                        }
+                    )
+                )
+            elif pending.scene.seq > self._last_final_seq:
                 self._inflight = pending
                 effects.append(SendThink(pending.request))
         return effects

@@ -26,7 +26,7 @@ from iros.perception.encoders import Encoding, ImageEncoder
 from iros.perception.kfc import compare
 from iros.perception.ocr import OcrReader, TextDetection
 from iros.perception.segmentation import Segmenter
-from iros.perception.vanishing import VanishingPoint, VpSettings, vanishing_point
+from iros.perception.vanishing import VanishingPoint, VpSettings, rig_consistent, vanishing_point
 from iros.perception.zones import ZoneSettings, locate, spatial_facts
 from iros.shared import ade20k
 from iros.shared.config.perception import PerceptionSettings
@@ -227,11 +227,14 @@ class Perception:
         facts: list[SpatialFact] = []
         vps: dict[CameraName, VanishingPoint] = {}
         for name, image, mask in zip(usable.names, usable.images, masks, strict=True):
+            vps[name] = vanishing_point(image, mask, self.vp_settings)
+        if self.settings.vp_from_rig:
+            vps = rig_consistent(vps, {c.camera: c for c in usable.cameras})
+        for name, mask in zip(usable.names, masks, strict=True):
             if mask is None:
                 notes.append(f"{name} camera: no {self.segmenter.name} mask; no spatial facts")
                 problems.append("no_segmentation")
-            vp = vanishing_point(image, mask, self.vp_settings)
-            vps[name] = vp
+            vp = vps[name]
             if vp.source == "floor":
                 notes.append(f"{name} camera: no vanishing lines; corridor centre from the floor mask")
                 problems.append("no_vp_lines")

@@ -11,6 +11,7 @@ the corridor centre is taken from the segmentation's floor mask instead.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -18,13 +19,14 @@ import cv2
 import numpy as np
 
 from iros.shared import ade20k
+from iros.shared.messages import CameraImage, CameraName, Intrinsics
 
 
 @dataclass(frozen=True)
 class VanishingPoint:
     x: float
     y: float
-    source: Literal["lines", "floor", "centre"]
+    source: Literal["lines", "floor", "centre", "rig"]  # rig: from another camera's VP
     inliers: int = 0
     support: float = 0.0  # share of the oblique segments' length that points at it
 
@@ -171,3 +173,58 @@ def vanishing_point(
         h, w = gray.shape[:2]
         found = VanishingPoint(w / 2.0, h / 2.0, "centre")
     return found
+
+
+def rig_vanishing_point(
+    reference: VanishingPoint,
+    reference_camera: Intrinsics,
+    reference_yaw_deg: float,
+    camera: Intrinsics,
+    yaw_deg: float,
+    *,
+    min_depth: float = 0.05,
+) -> VanishingPoint | None:
+    """Where ``reference``'s vanishing point lies in another camera of the same rigid rig.
+
+    A vanishing point is a direction, the same for every camera bolted to the robot: rotate
+    the reference camera's ray by the difference of the mount yaws (left > 0) and project it.
+    A side camera aimed at a wall sees mostly door frames and posters, whose lines vote for
+    phantom VPs; the front camera sees the corridor's own lines. None when the direction
+    lies behind the camera (it has no image there).
+    """
+    dx = (reference.x - reference_camera.cx) / reference_camera.fx
+    dy = (reference.y - reference_camera.cy) / reference_camera.fy
+    psi = math.radians(yaw_deg - reference_yaw_deg)
+    # camera coordinates: x right, y down, z forward; yawing left by psi
+    x = dx * math.cos(psi) + math.sin(psi)
+    z = -dx * math.sin(psi) + math.cos(psi)
+    if z <= min_depth:
+        return None
+    return VanishingPoint(
+        camera.cx + camera.fx * x / z,
+        camera.cy + camera.fy * dy / z,
+        "rig",
+        reference.inliers,
+        reference.support,
+    )
+
+
+def rig_consistent(
+    vps: Mapping[CameraName, VanishingPoint], cameras: Mapping[CameraName, CameraImage]
+) -> dict[CameraName, VanishingPoint]:
+    """Side cameras take the front camera's line-based VP, carried over the rig; a camera
+    keeps its own when the front has no line-based VP or the direction is behind it."""
+    out = dict(vps)
+    front = vps.get("front")
+    if front is None or front.source != "lines" or "front" not in cameras:
+        return out
+    ref = cameras["front"]
+    for name in vps:
+        if name == "front" or name not in cameras:
+            continue
+        carried = rig_vanishing_point(
+            front, ref.intrinsics, ref.yaw_deg, cameras[name].intrinsics, cameras[name].yaw_deg
+        )
+        if carried is not None:
+            out[name] = carried
+    return out

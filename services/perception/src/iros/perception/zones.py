@@ -7,6 +7,13 @@ Distance from the VP across each sector stands in for depth: pixels near the VP 
 ``distant``, pixels towards the image border ``immediate``. This works unchanged when the
 VP is outside the image (side cameras looking across the corridor).
 
+``front`` is the VP box and the robot's own path: the band of the lower sector straight
+below the box, where the floor a few metres ahead lies (``immediate`` beyond the usual
+fraction) — a wall there is a wall close ahead (a dead end, a corner). The sector above the
+box (``ABOVE``: ceiling, the tops of the side walls, signs) gives no spatial facts: its top
+corners are side walls in every corridor, and counting them as "front" made every straight
+corridor look walled in; OCR text there is still located ``front, distant``.
+
 Tagging is conservative, as in the paper: a class that covers only a small share of a
 zone is still reported, so a branch that is just opening up is never missed.
 """
@@ -24,7 +31,7 @@ from iros.shared.messages import CameraName, Region, Side, SpatialFact
 
 SIDES: tuple[Side, ...] = ("front", "left", "right", "down")
 REGIONS: tuple[Region, ...] = ("immediate", "distant")
-_FRONT, _LEFT, _RIGHT, _DOWN = range(4)
+_FRONT, _LEFT, _RIGHT, _DOWN, ABOVE = range(5)
 
 
 @dataclass(frozen=True)
@@ -38,7 +45,7 @@ class ZoneSettings:
 
 @dataclass(frozen=True)
 class ZoneMap:
-    side: np.ndarray  # HxW int8: 0 front, 1 left, 2 right, 3 down
+    side: np.ndarray  # HxW int8: 0 front, 1 left, 2 right, 3 down, 4 above (no facts)
     immediate: np.ndarray  # HxW bool
 
 
@@ -71,12 +78,14 @@ def zone_map(
     vx, vy = vp
     ys, xs = np.mgrid[0:height, 0:width].astype(np.float32) + 0.5
     side = _sector(xs - vx, ys - vy, _corner_angles(height, width, vp))
-    box = (np.abs(xs - vx) <= settings.front_box * width) & (np.abs(ys - vy) <= settings.front_box * height)
-    side[box] = _FRONT
+    central = np.abs(xs - vx) <= settings.front_box * width
+    box = central & (np.abs(ys - vy) <= settings.front_box * height)
+    side[side == _FRONT] = ABOVE
+    side[box | (central & (side == _DOWN))] = _FRONT  # the VP box and the path below it
     horizontal = np.abs(xs - vx) / (width / 2.0)
     vertical = np.abs(ys - vy) / (height / 2.0)
     across = np.where((side == _LEFT) | (side == _RIGHT), horizontal, vertical)
-    immediate = (across >= settings.immediate_fraction) & ~box
+    immediate = (across >= settings.immediate_fraction) & ~box & (side != ABOVE)
     return ZoneMap(side=side, immediate=immediate)
 
 
@@ -91,9 +100,11 @@ def locate(
     """Side and region of one pixel (e.g. an OCR box centre)."""
     vx, vy = vp
     sector = int(_sector(np.array([x - vx]), np.array([y - vy]), _corner_angles(height, width, vp))[0])
-    in_box = abs(x - vx) <= settings.front_box * width and abs(y - vy) <= settings.front_box * height
-    if in_box:
+    central = abs(x - vx) <= settings.front_box * width
+    if (central and abs(y - vy) <= settings.front_box * height) or sector == _FRONT:
         return "front", "distant"
+    if central and sector == _DOWN:
+        sector = _FRONT
     across = abs(x - vx) / (width / 2.0) if sector in (_LEFT, _RIGHT) else abs(y - vy) / (height / 2.0)
     return SIDES[sector], ("immediate" if across >= settings.immediate_fraction else "distant")
 

@@ -98,7 +98,7 @@ def parse_sign(text: OcrText) -> Sign | None:
         low = Room(match[1].upper(), int(match[2]))
         high = Room((match[3] or match[1]).upper(), int(match[4]))
         if high.number < low.number:
-            low, high = high, low
+            return None  # signs list rooms low to high: '381-303' is a misread of '301-303'
         return Sign(low, high, direction, text)
     single = _SINGLE_RE.search(body)
     if single is None:
@@ -126,8 +126,10 @@ def is_close_plate(text: OcrText) -> bool:
 def floor_by_direction(facts: Sequence[SpatialFact]) -> dict[Direction, float]:
     """How open each direction looks from the floor System One sees.
 
-    Forward: the front camera's distant floor (the corridor going on). Left/right: all floor
-    the side camera sees, distant floor counting double: beside a plain corridor wall a side
+    Forward: the front camera's floor straight ahead (its ``front`` zone: the VP box and the
+    path below it), the distant part (the corridor going on beyond a few metres) counting four
+    times the immediate part, so a wall 3 m ahead closes the way. Left/right: all floor the
+    side camera sees, distant floor counting double: beside a plain corridor wall a side
     camera sees only a strip of floor at its feet; where a branch opens it sees the branch.
     """
     score = dict.fromkeys(DIRECTIONS, 0.0)
@@ -136,8 +138,8 @@ def floor_by_direction(facts: Sequence[SpatialFact]) -> dict[Direction, float]:
             continue
         distant = fact.region == "distant"
         if fact.camera == "front":
-            if fact.side in ("front", "down") and distant:
-                score["forward"] += fact.coverage
+            if fact.side == "front":
+                score["forward"] += fact.coverage * (1.0 if distant else 0.25)
             elif fact.side in ("left", "right"):
                 score[fact.side] += fact.coverage * (0.5 if distant else 0.25)
         else:
@@ -189,6 +191,12 @@ class RuleDecision:
 SIGN_CAMERAS: tuple[str, ...] = ("front", "right")
 
 
+def faces_traveller(text: OcrText, sign_cameras: Sequence[str] = SIGN_CAMERAS) -> bool:
+    """A sign read by one of ``sign_cameras`` that is not on the left wall of the front view
+    (there it faces the traffic coming the other way, as a left camera's sign does)."""
+    return text.camera in sign_cameras and not (text.camera == "front" and text.side == "left")
+
+
 def decide(
     goal: Goal,
     scene: SceneDescription,
@@ -218,7 +226,7 @@ def decide(
         cited: dict[Direction, tuple[float, Sign]] = {}
         for text in scene.texts:
             sign = parse_sign(text)
-            if sign is None or text.camera not in sign_cameras:
+            if sign is None or not faces_traveller(text, sign_cameras):
                 continue
             weight = text.confidence * (1.5 if text.camera == "front" else 1.0)
             if sign.lists(room):
@@ -288,7 +296,8 @@ def make_table(goal: Goal, *, request_id: str, turn_degrees: int = 90) -> Condit
         (f"A sign listing room {label} with an arrow to the right.", turn_r),
         (f"A sign listing room {label} with an arrow straight ahead.", forward),
         (
-            "A wall is on the front side, immediate, and no hallway on the front, left or right.",
+            "A wall is on the front side, immediate; no floor on the front side, distant; "
+            "no hallway on the left or right.",
             Action(kind=ActionKind.TURN_BACK),
         ),
         (f"The door plate '{label}' is close.", Action(kind=ActionKind.IDLE)),

@@ -69,6 +69,12 @@ class MatcherSettings(Settings):
         description="publish a Hold decision the moment a turnover starts, so the robot waits "
         "stopped for System Two (the paper's behaviour) instead of carrying on",
     )
+    drop_held_turnovers: bool = Field(
+        default=True,
+        description="with hold_on_turnover, a turnover seen while the robot held for the think in "
+        "flight (the same place) is answered by that think's reply, not sent again; turn off when "
+        "the executor creeps during turnovers (executor.turnover_behaviour: creep)",
+    )
     table_timeout_s: Seconds = Field(default=60.0, description="per try of reasoner/table")
     table_retries: int = Field(default=3, ge=0, le=20)
     table_retry_backoff_s: Seconds = Field(

@@ -17,10 +17,12 @@ class PerceptionSettings(Settings):
         "key frame falls below this (paper: 45 %)",
     )
     kfc_max_interval_s: float = Field(
-        default=4.0,
+        default=10.0,
         ge=0.0,
         description="a frame set is also key when the last key frame is this old (frame stamps), so "
-        "a robot standing still (holding, thinking) is re-described; 0 turns it off",
+        "a robot standing still (holding, thinking) is re-described; 0 turns it off. Every such key "
+        "frame that is a turnover costs a System Two latency: 10 s lets a robot that drives on after "
+        "a System Two answer cover metres before it is asked again (4 s: a few tens of cm)",
     )
     kfc_method: Literal["patch", "pooled"] = Field(
         default="patch", description="patch-wise (the paper's) or pooled-embedding baseline"
@@ -56,6 +58,12 @@ class PerceptionSettings(Settings):
     doctr_det_arch: str = Field(default="db_mobilenet_v3_large", description="docTR detection architecture")
     doctr_reco_arch: str = Field(
         default="crnn_mobilenet_v3_small", description="docTR recognition architecture"
+    )
+    vp_from_rig: bool = Field(
+        default=True,
+        description="side cameras take the front camera's line-based vanishing point, carried over "
+        "the mount yaws (a VP is a direction, the same for a rigid rig); off: each camera votes on "
+        "its own lines, and door frames on a side wall make phantom VPs (and phantom openings)",
     )
     vp_min_inliers: int = Field(
         default=4, ge=2, description="line segments that must agree on a vanishing point"
