@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 DISTS := shared services/camera services/executor services/matcher services/reasoner services/perception eval
 PYPROJECTS := $(foreach d,$(DISTS),$(d)/pyproject.toml)
 
-.PHONY: install test test-fast lint demo up clean
+.PHONY: install test test-fast lint demo up bench clean
 
 $(PY):
 	python3 -m venv $(VENV)
@@ -37,6 +37,11 @@ up: install
 
 demo: install
 	HF_HUB_OFFLINE=1 $(VENV)/bin/iros --config configs/offline.yaml demo
+
+# Every benchmark (under 10 min on a 2-core CPU): one Markdown report on stdout, JSON in
+# out/bench/, the page docs/benchmarks.md. The Gemma3-4B script runs only where CUDA is visible.
+bench: install
+	HF_HUB_OFFLINE=1 $(PY) benchmarks/run_all.py
 
 clean:
 	rm -rf $(VENV)

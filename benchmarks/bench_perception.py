@@ -6,8 +6,12 @@ db_mobilenet_v3_large + crnn_mobilenet_v3_small, and rapidocr-onnxruntime (its s
 models). Three 640x480 cameras from the simulator (or the test corridors if the simulator
 is not installed), every frame set forced to be a key frame.
 
-    naive:     each camera through each model on its own, stages one after another
-    optimized: cameras batched in one forward pass, segmentation || OCR on two threads
+    naive:        each camera through each model on its own, stages one after another
+    optimized:    cameras batched in one forward pass, segmentation || OCR on two threads
+    optimized-1t: the same with one torch intra-op thread (perception.torch_threads: 1), so the
+                  two concurrent stages do not oversubscribe a 2-core CPU
+
+All configurations share the models and are interleaved key frame by key frame.
 
     .venv/bin/python benchmarks/bench_perception.py [--reps 3] [--json out.json]
 """
@@ -75,41 +79,85 @@ def build_models():  # -> encoder, segmenter, doctr, rapidocr
     return encoder, segmenter, doctr, RapidOcrReader()
 
 
-def run(perception, frames: list[FrameSet], reps: int) -> dict[str, list[float]]:
-    times: dict[str, list[float]] = {s: [] for s in STAGES}
-    perception.key_frame = None
-    perception.process(frames[0])  # warm-up: first-call allocations, onnxruntime sessions
-    for r in range(reps):
-        perception.key_frame = None  # force a key frame: every stage runs
-        scene = perception.process(frames[r % len(frames)]).scene
-        assert scene is not None
-        for stage in STAGES:
-            times[stage].append(scene.latency_ms.get(stage, 0.0))
-    return times
+PAPER_ORIN_MS: dict[str, str] = {  # the paper's Jetson Orin NX 16 GB figures (a different machine)
+    "segmentation": "301",
+    "ocr": "383",
+    "description": "4.1",
+    "total": "700-900 (System One, with matching)",
+}
+
+# name -> (ocr, batched cameras + parallel stages, torch intra-op threads)
+CONFIGS: dict[str, tuple[str, bool, int]] = {
+    "doctr/naive": ("doctr", False, 2),
+    "doctr/optimized": ("doctr", True, 2),
+    "doctr/optimized-1t": ("doctr", True, 1),
+    "rapidocr/naive": ("rapidocr", False, 2),
+    "rapidocr/optimized": ("rapidocr", True, 2),
+    "rapidocr/optimized-1t": ("rapidocr", True, 1),
+}
+
+
+def run_once(perception, frame: FrameSet, times: dict[str, list[float]]) -> None:
+    perception.key_frame = None  # force a key frame: every stage runs
+    scene = perception.process(frame).scene
+    assert scene is not None
+    for stage in STAGES:
+        times[stage].append(scene.latency_ms.get(stage, 0.0))
+
+
+def stage_rows(naive: dict[str, list[float]], fast: dict[str, list[float]]) -> list[list[object]]:
+    rows: list[list[object]] = []
+    for stage in STAGES:
+        n_med, f_med = float(np.median(naive[stage])), float(np.median(fast[stage]))
+        rows.append(
+            [
+                stage,
+                n_med,
+                percentile(naive[stage], 0.95),
+                f_med,
+                percentile(fast[stage], 0.95),
+                f"{n_med / f_med:.2f}x" if f_med > 0 else "-",
+                PAPER_ORIN_MS.get(stage, "-"),
+            ]
+        )
+    return rows
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reps", type=int, default=3)
+    parser.add_argument("--reps", type=int, default=3, help="timed key frames per configuration")
     parser.add_argument("--json")
     args = parser.parse_args()
+
+    import torch
 
     from iros.perception.pipeline import Perception
     from iros.shared.config.perception import PerceptionSettings
 
     t0 = time.perf_counter()
     encoder, segmenter, doctr, rapid = build_models()
+    readers = {"doctr": doctr, "rapidocr": rapid}
     frames = frame_sets(4)
+    default_threads = torch.get_num_threads()
     print(f"models built in {time.perf_counter() - t0:.1f} s; {machine()}", flush=True)
-    results: dict[str, dict[str, list[float]]] = {}
-    for ocr_name, ocr in (("doctr", doctr), ("rapidocr", rapid)):
-        for mode, batch in (("naive", False), ("optimized", True)):
-            settings = PerceptionSettings(batch_cameras=batch, parallel_stages=batch, ocr=ocr_name)
-            perception = Perception(encoder, segmenter, ocr, settings, time.perf_counter)
-            results[f"{ocr_name}/{mode}"] = run(perception, frames, args.reps)
-            perception.close()
-            total = np.median(results[f"{ocr_name}/{mode}"]["total"])
-            print(f"  {ocr_name}/{mode}: total median {total:.0f} ms", flush=True)
+    pipelines = {}
+    for name, (ocr_name, fast, _threads) in CONFIGS.items():
+        settings = PerceptionSettings(batch_cameras=fast, parallel_stages=fast, ocr=ocr_name)
+        pipelines[name] = Perception(encoder, segmenter, readers[ocr_name], settings, time.perf_counter)
+    results: dict[str, dict[str, list[float]]] = {name: {s: [] for s in STAGES} for name in CONFIGS}
+    order = list(CONFIGS)
+    try:
+        for rep in range(args.reps + 1):  # rep 0 is the warm-up: first-call allocations, ORT sessions
+            # interleaved, the order alternating, so load from other processes hits every config alike
+            for name in order if rep % 2 == 0 else order[::-1]:
+                torch.set_num_threads(CONFIGS[name][2])
+                sink: dict[str, list[float]] = {s: [] for s in STAGES} if rep == 0 else results[name]
+                run_once(pipelines[name], frames[rep % len(frames)], sink)
+            torch.set_num_threads(default_threads)
+            print(f"  rep {rep}/{args.reps} done ({time.perf_counter() - t0:.0f} s)", flush=True)
+    finally:
+        for p in pipelines.values():
+            p.close()
 
     headers = [
         "stage (3 cameras)",
@@ -118,28 +166,36 @@ def main() -> int:
         "optimized median ms",
         "optimized p95",
         "naive / optimized",
+        "paper Orin NX ms (other machine)",
     ]
+    summary: dict[str, dict[str, float]] = {}
+    for name, times in results.items():
+        summary[name] = {f"{s}_median_ms": float(np.median(v)) for s, v in times.items()}
+        summary[name] |= {f"{s}_p95_ms": percentile(v, 0.95) for s, v in times.items()}
     for ocr_name in ("doctr", "rapidocr"):
-        naive, fast = results[f"{ocr_name}/naive"], results[f"{ocr_name}/optimized"]
-        rows = []
-        for stage in STAGES:
-            n_med, f_med = float(np.median(naive[stage])), float(np.median(fast[stage]))
-            rows.append(
-                [
-                    stage,
-                    n_med,
-                    percentile(naive[stage], 0.95),
-                    f_med,
-                    percentile(fast[stage], 0.95),
-                    f"{n_med / f_med:.2f}x" if f_med > 0 else "-",
-                ]
-            )
         label = "docTR db_mobilenet_v3_large + crnn_mobilenet_v3_small" if ocr_name == "doctr" else "rapidocr"
-        print(f"\n### Key frame, SigLIP-base + SegFormer-b0 + {label} (n={args.reps}, random weights, CPU)\n")
-        print(markdown_table(headers, rows))
-    print("\n(segmentation and ocr overlap in 'optimized', so total < the sum of the stages)")
+        for variant, note in (("optimized", f"torch x{default_threads}"), ("optimized-1t", "torch x1")):
+            print(
+                f"\n### Key frame, SigLIP-base + SegFormer-b0 (512x512) + {label}: naive (per camera, "
+                f"stages in sequence, torch x{default_threads}) vs {variant} (batched cameras, "
+                f"segmentation || OCR, {note}); n={args.reps}, random weights, CPU\n"
+            )
+            naive, fast = results[f"{ocr_name}/naive"], results[f"{ocr_name}/{variant}"]
+            print(markdown_table(headers, stage_rows(naive, fast)))
+    print("\n(segmentation and ocr overlap when optimized, so total < the sum of the stages)")
     print(f"\nwall time {time.perf_counter() - t0:.0f} s")
-    write_json(args.json, {"machine": machine(), "reps": args.reps, "results": results})
+    write_json(
+        args.json,
+        {
+            "machine": machine(),
+            "reps": args.reps,
+            "torch_threads_default": default_threads,
+            "configs": {k: list(v) for k, v in CONFIGS.items()},
+            "paper_orin_ms": PAPER_ORIN_MS,
+            "summary": summary,
+            "results": results,
+        },
+    )
     return 0
 
 

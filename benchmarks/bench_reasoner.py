@@ -27,6 +27,7 @@ def main() -> int:
     parser.add_argument("--budget", type=int, default=24)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--tokenizer", type=Path, default=TOKENIZER)
+    parser.add_argument("--json")
     args = parser.parse_args()
     if not (args.tokenizer / "tokenizer.json").is_file():
         print(
@@ -101,6 +102,34 @@ def main() -> int:
     print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
     print(f"\nTTFT ratio cold / reused: {ttft['cold'] / ttft['reused']:.2f}x (target >= 3x)")
+    if args.json:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from common import machine, percentile, write_json
+
+        summary = {}
+        for mode, runs in results.items():
+            ttfts = [r.stats.ttft_s * 1000 for r in runs]
+            summary[mode] = {
+                "ttft_median_ms": statistics.median(ttfts),
+                "ttft_p95_ms": percentile(ttfts, 0.95),
+                "ttft_min_ms": min(ttfts),
+                "total_median_ms": statistics.median(r.stats.total_s * 1000 for r in runs),
+                "tokens_median": statistics.median(r.stats.tokens for r in runs),
+                "tokens_per_s_median": statistics.median(r.stats.tokens_per_s for r in runs),
+                "prompt_tokens": runs[0].stats.prompt_tokens,
+                "reused_prefix_tokens": runs[0].stats.reused_prefix_tokens,
+            }
+        write_json(
+            args.json,
+            {
+                "machine": machine(),
+                "threads": args.threads,
+                "budget": args.budget,
+                "repeats": args.repeats,
+                "summary": summary,
+                "ttft_ratio_median": ttft["cold"] / ttft["reused"],
+            },
+        )
     return 0
 
 

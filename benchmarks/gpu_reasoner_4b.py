@@ -28,6 +28,7 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--budget", type=int, default=150)
     parser.add_argument("--tokenizer", type=Path, default=TOKENIZER)
+    parser.add_argument("--json")
     parser.add_argument(
         "--smoke",
         action="store_true",
@@ -95,6 +96,7 @@ def main() -> int:
 
     paper = f"{PAPER_S[0]:g}-{PAPER_S[1]:g}"
     rows = []
+    summary: dict[str, dict[str, float]] = {}
     for mode, reuse in (("cold", False), ("reused", True)):
         settings = ReasonerSettings(backend="gemma3", token_budget=args.budget, prefix_cache=reuse)
         backend = VLMBackend(settings, loaded)
@@ -108,6 +110,15 @@ def main() -> int:
             walls.append(time.perf_counter() - t0)
             stats.append(decision.stats)
         med = statistics.median
+        summary[mode] = {
+            "prompt_tokens": stats[0]["prompt_tokens"],
+            "reused_prefix_tokens": stats[0]["reused_prefix_tokens"],
+            "ttft_median_ms": med(s["ttft_s"] for s in stats) * 1000,
+            "tokens_median": med(s["tokens"] for s in stats),
+            "tokens_per_s_median": med(s["tokens_per_s"] for s in stats),
+            "decision_median_s": med(walls),
+            "decision_max_s": max(walls),
+        }
         rows.append(
             f"| {mode} | {stats[0]['prompt_tokens']:.0f} | {stats[0]['reused_prefix_tokens']:.0f} | "
             f"{med(s['ttft_s'] for s in stats) * 1000:.0f} | {med(s['tokens'] for s in stats):.0f} | "
@@ -125,6 +136,17 @@ def main() -> int:
     print("| " + " | ".join(header) + " | paper s (Orin NX) |")
     print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
+    if args.json:
+        import json
+
+        Path(args.json).write_text(
+            json.dumps(
+                {"device": name, "dtype": dtype_name, "budget": args.budget, "repeats": args.repeats,
+                 "parameters_b": params, "peak_gpu_gib": peak, "paper_s": list(PAPER_S), "summary": summary,
+                 "smoke": args.smoke},
+                indent=2,
+            )
+        )  # fmt: skip
     return 0
 
 

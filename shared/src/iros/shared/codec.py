@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Literal, TypeVar
 
 import msgpack
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from iros.shared.messages import SCHEMA_VERSION, Message
 
@@ -32,15 +32,24 @@ class DecodeError(ValueError):
 
 
 def encode(message: Message) -> bytes:
-    """Encode a message into its msgpack envelope."""
-    body = message.model_dump(mode="python")
+    """Encode a message into its msgpack envelope.
+
+    The packer walks the frozen models' field values directly (``__dict__``, in field order,
+    nested models through :func:`_default`): the same bytes as packing ``model_dump()``, without
+    building an intermediate dict tree first. The messages declare no custom serialisers, so
+    the two agree (tests/benchmarks/test_codec_equivalence.py checks every message type);
+    bytes fields (JPEG images) are packed straight from the model.
+    """
     return msgpack.packb(
-        {"v": SCHEMA_VERSION, "k": message.KIND, "d": body}, use_bin_type=True, default=_default
+        {"v": SCHEMA_VERSION, "k": message.KIND, "d": message.__dict__}, use_bin_type=True, default=_default
     )
 
 
 def _default(value: object) -> object:
-    # Enums are str subclasses and pack as str; anything else here is a programming error.
+    # Nested models pack as maps of their fields; enums are str subclasses and pack as str;
+    # anything else here is a programming error.
+    if isinstance(value, BaseModel):
+        return value.__dict__
     if isinstance(value, (set, frozenset)):
         return sorted(value)
     raise TypeError(f"cannot encode {type(value).__name__} on the wire")

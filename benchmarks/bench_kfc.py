@@ -1,0 +1,141 @@
+"""KFC gate cost per frame set against the frame period at 30 fps (33.3 ms).
+
+The gate is what perception does on EVERY frame set (paper §4.1.1): decode and check the
+three JPEGs, encode them (one batch) and Key Frame Compare against the last key frame. It
+is timed inside the real core, ``Perception.process``, from the call to the moment the gate
+is handed out (``on_gate``: before any key-frame stage), on simulator frame sets of the tiny
+building driven along a corridor, with the offline encoder (``patch_descriptor``) at the
+configured (320x240) and the robot's (640x480) resolution. Also the breakdown: JPEG decode,
+encoder, compare.
+
+    .venv/bin/python benchmarks/bench_kfc.py [--frames 60] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import machine, markdown_table, summary_ms, write_json
+
+from iros.shared.messages import FrameSet
+
+FPS = 30.0
+PERIOD_MS = 1000.0 / FPS
+
+
+def corridor_frames(n: int, width: int, height: int) -> list[FrameSet]:
+    from iros.camera.sim.building import make_building
+    from iros.camera.sim.world import CameraRig, Pose, SimWorld
+
+    building = make_building("tiny")
+    world = SimWorld(building, building.start_pose, CameraRig.default(width, height))
+    start = building.start_pose
+    frames = []
+    for i in range(n):  # 5 cm a frame: a robot at 1.5 m/s seen at 30 fps
+        d = 0.05 * i
+        world.teleport(Pose(start.x + math.cos(start.yaw) * d, start.y + math.sin(start.yaw) * d, start.yaw))
+        frames.append(world.frame_set(i, i / FPS))
+    return frames
+
+
+def measure(frames: list[FrameSet], reps: int) -> dict[str, object]:
+    from iros.perception.encoders import PatchDescriptorEncoder
+    from iros.perception.kfc import compare
+    from iros.perception.loading import build_perception
+    from iros.shared.config import load_config
+    from iros.shared.images import decode_jpeg
+
+    settings = load_config(env={}).perception.model_copy(
+        update={"encoder": "patch_descriptor", "segmentation": "sim_labels", "ocr": "none",
+                "kfc_max_interval_s": 0.0}
+    )  # fmt: skip
+    perception = build_perception(settings, time.perf_counter)
+    assert isinstance(perception.encoder, PatchDescriptorEncoder)
+    gate_s: list[float] = []
+    keys = 0
+    try:
+        for r in range(reps):
+            for frame in frames:
+                started = time.perf_counter()
+                at: list[float] = []
+                mark = lambda _gate, at=at: at.append(time.perf_counter())  # noqa: E731
+                result = perception.process(frame, None, on_gate=mark)
+                if r == 0 and frame is frames[0]:
+                    continue  # warm-up
+                if at:
+                    gate_s.append(at[0] - started)
+                keys += bool(result.gate is not None and result.gate.is_key)
+        decode_s, encode_s, compare_s = [], [], []
+        last = None
+        for frame in frames:
+            t = time.perf_counter()
+            images = [decode_jpeg(c.data) for c in frame.cameras]
+            decode_s.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            encodings = perception.encoder.encode(images)
+            encode_s.append(time.perf_counter() - t)
+            current = {c.camera: e for c, e in zip(frame.cameras, encodings, strict=True)}
+            if last is not None:
+                t = time.perf_counter()
+                compare(current, last, threshold=settings.kfc_threshold, method=settings.kfc_method)
+                compare_s.append(time.perf_counter() - t)
+            last = current
+    finally:
+        perception.close()
+    gate = summary_ms(gate_s)
+    return {
+        "gate": gate,
+        "jpeg_decode": summary_ms(decode_s),
+        "encoder": summary_ms(encode_s),
+        "compare": summary_ms(compare_s),
+        "key_frames": keys,
+        "fraction_of_period_median": gate["median_ms"] / PERIOD_MS,
+        "fraction_of_period_p95": gate["p95_ms"] / PERIOD_MS,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=60, help="frame sets per resolution")
+    parser.add_argument("--reps", type=int, default=2, help="passes over the frame sets")
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    results: dict[str, object] = {"machine": machine(), "fps": FPS, "period_ms": PERIOD_MS}
+    rows = []
+    for width, height in ((320, 240), (640, 480)):
+        res = measure(corridor_frames(args.frames, width, height), args.reps)
+        results[f"{width}x{height}"] = res
+        gate = res["gate"]
+        rows.append(
+            [
+                f"{width}x{height}",
+                res["jpeg_decode"]["median_ms"],  # type: ignore[index]
+                res["encoder"]["median_ms"],  # type: ignore[index]
+                res["compare"]["median_ms"],  # type: ignore[index]
+                gate["median_ms"],  # type: ignore[index]
+                gate["p95_ms"],  # type: ignore[index]
+                f"{res['fraction_of_period_median']:.1%}",
+                f"{res['fraction_of_period_p95']:.1%}",
+            ]
+        )
+    print(f"## KFC gate (offline patch_descriptor encoder, 3 cameras) — {machine()}\n")
+    print(
+        markdown_table(
+            ["resolution", "JPEG decode ms", "encoder ms", "compare ms", "gate p50 ms", "gate p95 ms",
+             f"p50 / {PERIOD_MS:.1f} ms", "p95 / period"],
+            rows,
+        )
+    )  # fmt: skip
+    print(f"\n(gate = Perception.process until on_gate; {args.frames} frame sets x {args.reps} passes)")
+    write_json(args.json, results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,342 @@
+"""Pure assembly of the combined benchmark report: targets, the System One table, the docs page.
+
+Nothing here times anything: it turns the JSON each benchmark script writes into the targets
+(each a ratio of ours against a baseline measured in the same run) and Markdown. Kept apart
+from ``run_all.py`` so that tests/benchmarks can check it on hand-made numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+from common import markdown_table
+
+Op = Literal["<=", ">="]
+
+# The paper's Jetson Orin NX 16 GB figures: a different machine, a reference column only.
+PAPER_ORIN_MS: dict[str, str] = {
+    "segmentation": "301",
+    "ocr": "383",
+    "description": "4.1",
+    "matching": "31.2",
+    "system_one": "700-900",
+}
+PAPER_SYSTEM_TWO_S = (17.0, 19.0)
+FRAME_PERIOD_MS = 1000.0 / 30.0
+
+
+@dataclass(frozen=True)
+class Target:
+    """One claim of the issue: ``measured`` (a ratio) compared with ``threshold`` by ``op``."""
+
+    name: str
+    measured: float | None  # None: the benchmark did not run or gave no number
+    op: Op
+    threshold: float
+    baseline: str  # what the ratio is taken against, measured in the same run
+    detail: str = ""
+
+    @property
+    def passed(self) -> bool | None:
+        if self.measured is None or math.isnan(self.measured):
+            return None
+        return self.measured <= self.threshold if self.op == "<=" else self.measured >= self.threshold
+
+    @property
+    def verdict(self) -> str:
+        return {True: "PASS", False: "FAIL", None: "not run"}[self.passed]
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self) | {"passed": self.passed, "verdict": self.verdict}
+
+
+def _get(data: Mapping[str, Any] | None, *path: str) -> Any:
+    for key in path:
+        if not isinstance(data, Mapping) or key not in data:
+            return None
+        data = data[key]
+    return data
+
+
+def targets(results: Mapping[str, Mapping[str, Any] | None]) -> list[Target]:
+    """The four targets of the issue from the per-benchmark JSON (``results[name]``)."""
+    out: list[Target] = []
+
+    bus = _get(results.get("bus"), "results", "frame_set")
+    detail = ""
+    if bus:
+        detail = (
+            f"ours {bus['ours']['median_ms']:.3f} ms vs raw {bus['raw']['median_ms']:.3f} ms one-way "
+            f"(p95 {bus['ours']['p95_ms']:.3f} vs {bus['raw']['p95_ms']:.3f})"
+        )
+    out.append(
+        Target(
+            "bus overhead for a FrameSet (ours / raw zenoh, one-way p50)",
+            _get(bus, "ratio_median"),
+            "<=",
+            1.3,
+            "raw eclipse-zenoh put/subscribe of the same bytes, interleaved",
+            detail,
+        )
+    )
+
+    perception = _get(results.get("perception"), "summary")
+    for ocr in ("doctr", "rapidocr"):
+        naive = _get(perception, f"{ocr}/naive", "total_median_ms")
+        fast = _get(perception, f"{ocr}/optimized", "total_median_ms")
+        ratio = naive / fast if naive and fast else None
+        detail = f"naive {naive:.0f} ms vs optimized {fast:.0f} ms" if ratio else ""
+        out.append(
+            Target(
+                f"key-frame System One path, {ocr} (naive / optimized, p50)",
+                ratio,
+                ">=",
+                2.0,
+                "naive sequential per-camera path, interleaved",
+                detail,
+            )
+        )
+
+    kfc = results.get("kfc")
+    gates = [(k, v) for k, v in (kfc or {}).items() if isinstance(v, Mapping) and "gate" in v]
+    if gates:
+        worst = max(gates, key=lambda kv: kv[1]["gate"]["median_ms"])
+        name, gate = worst
+        out.append(
+            Target(
+                "KFC gate per frame set / 30 fps period (offline encoder, p50)",
+                gate["fraction_of_period_median"],
+                "<=",
+                0.10,
+                f"the frame period at 30 fps ({FRAME_PERIOD_MS:.1f} ms)",
+                f"{gate['gate']['median_ms']:.1f} ms at {name} (the slower resolution), "
+                f"compare alone {gate['compare']['median_ms']:.2f} ms",
+            )
+        )
+    else:
+        out.append(Target("KFC gate per frame set / 30 fps period", None, "<=", 0.10, "frame period"))
+
+    reasoner = results.get("reasoner")
+    detail = ""
+    if _get(reasoner, "summary", "cold"):
+        s = reasoner["summary"]  # type: ignore[index]
+        cold, reused = s["cold"]["ttft_median_ms"], s["reused"]["ttft_median_ms"]
+        detail = f"TTFT {cold:.0f} ms cold vs {reused:.0f} ms reused"
+    out.append(
+        Target(
+            "prefix reuse: time to first token on repeated thinks (cold / reused, p50)",
+            _get(reasoner, "ttft_ratio_median"),
+            ">=",
+            3.0,
+            "the same model and requests without prefix reuse, interleaved",
+            detail,
+        )
+    )
+    return out
+
+
+def targets_table(items: Sequence[Target]) -> str:
+    rows = [
+        [t.name, "-" if t.measured is None else f"{t.measured:.2f}", f"{t.op} {t.threshold:g}", t.baseline,
+         t.detail, f"**{t.verdict}**"]
+        for t in items
+    ]  # fmt: skip
+    return markdown_table(["target", "measured", "wanted", "baseline (same run)", "numbers", "result"], rows)
+
+
+def system_one_rows(
+    perception: Mapping[str, Any] | None, matcher: Mapping[str, Any] | None, ocr: str = "doctr"
+) -> list[list[Any]]:
+    """Per stage, naive vs optimized (median ms), with the paper's Orin NX column; the key-frame
+    path adds matching (MiniLM, sentence cache cold: every sentence new) to perception's total."""
+    summary = _get(perception, "summary") or {}
+    naive, fast = summary.get(f"{ocr}/naive"), summary.get(f"{ocr}/optimized")
+    if not naive or not fast:
+        return []
+    match = _get(matcher, "structured_cold", "median_ms")
+    rows: list[list[Any]] = []
+    for stage in ("encoder", "kfc", "segmentation", "vp_zones", "ocr", "description"):
+        n, f = naive[f"{stage}_median_ms"], fast[f"{stage}_median_ms"]
+        rows.append([stage, n, f, _ratio(n, f), PAPER_ORIN_MS.get(stage, "-")])
+    if match is not None:
+        rows.append(["matching (MiniLM, cold cache)", match, match, "1.00x", PAPER_ORIN_MS["matching"]])
+    n_total, f_total = naive["total_median_ms"], fast["total_median_ms"]
+    if match is not None:
+        n_total, f_total = n_total + match, f_total + match
+    paper = PAPER_ORIN_MS["system_one"]
+    rows.append(["**System One key frame**", n_total, f_total, _ratio(n_total, f_total), paper])
+    return rows
+
+
+def _ratio(a: float, b: float) -> str:
+    return f"{a / b:.2f}x" if b > 0 else "-"
+
+
+def system_one_table(perception: Mapping[str, Any] | None, matcher: Mapping[str, Any] | None) -> str:
+    parts = []
+    for ocr in ("doctr", "rapidocr"):
+        rows = system_one_rows(perception, matcher, ocr)
+        if rows:
+            parts.append(f"OCR: {ocr}\n")
+            parts.append(
+                markdown_table(
+                    ["stage (3 cameras)", "naive p50 ms", "optimized p50 ms", "naive / optimized",
+                     "paper, Orin NX ms (different machine)"],
+                    rows,
+                )
+            )  # fmt: skip
+            parts.append("")
+    return "\n".join(parts) if parts else "(perception benchmark not run)"
+
+
+def docs_page(
+    *,
+    command: str,
+    date: str,
+    machine: str,
+    wall_s: float,
+    items: Sequence[Target],
+    system_one: str,
+    sections: Sequence[tuple[str, str]],
+    notes: str,
+) -> str:
+    """The whole docs/benchmarks.md."""
+    passed = sum(t.passed is True for t in items)
+    lines = [
+        "# Benchmarks",
+        "",
+        "Generated by the one benchmark command; do not edit by hand (rerun it).",
+        "",
+        f"- command: `{command}`",
+        f"- date: {date}",
+        f"- machine: {machine}",
+        f"- wall time of the whole run: {wall_s / 60:.1f} min",
+        "",
+        "Every ratio compares ours with a baseline measured in the same run, interleaved, so load "
+        "from other processes on the machine hits both alike; absolute numbers move with that "
+        "load, the ratios much less.",
+        "",
+        f"## Targets ({passed}/{len(items)} pass)",
+        "",
+        targets_table(items),
+        "",
+        "## System One per stage, full-size architectures (random weights)",
+        "",
+        "SigLIP-base patch16-224 on three 640x480 cameras, SegFormer-b0 at 512x512, docTR "
+        "(db_mobilenet_v3_large + crnn_mobilenet_v3_small) or rapidocr, vanishing point + zones, "
+        "description, all-MiniLM-L6-v2 matching. Naive: each camera on its own, stages in "
+        "sequence; optimized: cameras batched, segmentation || OCR. The paper's column is a "
+        "Jetson Orin NX 16 GB (GPU): a different machine, for reference only.",
+        "",
+        system_one,
+        "",
+    ]
+    for title, body in sections:
+        lines += [f"## {title}", "", body.strip(), ""]
+    if notes.strip():
+        lines += ["## Notes", "", notes.strip(), ""]
+    return "\n".join(lines)
+
+
+def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | None]) -> str:
+    """What the numbers mean, what was made faster, and why a target fails where it does."""
+    out = [
+        "- **What was made faster.** The codec packs the frozen models' fields straight into msgpack "
+        "(no `model_dump()` dict tree first; byte-identical output, checked by "
+        "tests/benchmarks/test_codec_equivalence.py): see the codec before/after table in the bus "
+        "section. Validation keeps the received JPEG `bytes` objects as they are (no copy). Key "
+        "frames batch the three cameras in one forward pass and run segmentation "
+        "and OCR concurrently (`perception.batch_cameras`, `perception.parallel_stages`); "
+        "`optimized-1t` adds `perception.torch_threads: 1` so the two concurrent stages do not "
+        "oversubscribe two cores. System Two reuses the KV cache of its static prefix "
+        "(`reasoner.prefix_cache`).",
+    ]
+    by_name = {t.name.split(" (")[0]: t for t in items}
+    bus = by_name.get("bus overhead for a FrameSet")
+    frames = _get(results.get("bus"), "results", "frame_set")
+    if bus is not None and bus.passed is False and frames:
+        hop = frames["raw+hop"]["median_ms"] - frames["raw"]["median_ms"]
+        codec = frames["raw+codec"]["median_ms"] - frames["raw"]["median_ms"]
+        out.append(
+            f"- **Bus: FAIL at {bus.measured:.2f}x.** Raw Zenoh moves a 130 KB FrameSet one way in "
+            f"{frames['raw']['median_ms'] * 1000:.0f} µs here, so 1.3x leaves "
+            f"{frames['raw']['median_ms'] * 300:.0f} µs for everything ours adds. The decomposition "
+            f"measured in the same run: one queue hop (callback -> service thread, the runtime's "
+            f"design) adds {hop * 1000:.0f} µs; the codec alone (encode + decode with full pydantic "
+            f"validation, no runtime) adds {codec * 1000:.0f} µs; the whole runtime adds "
+            f"{(frames['ours']['median_ms'] - frames['raw']['median_ms']) * 1000:.0f} µs. Validating "
+            "every received message is the design contract (DESIGN.md: reject, count, never crash), "
+            "so the remaining cost is honest: it is the price of a validated, typed bus. The ratio "
+            "is larger on an idle machine (raw Zenoh's latency shrinks more than our fixed "
+            "per-message CPU cost) and smaller under load. In absolute terms it is well under 1 % "
+            "of the 200 ms frame period at 5 Hz.",
+        )
+    kfc = by_name.get("KFC gate per frame set / 30 fps period")
+    kfc_data = results.get("kfc") or {}
+    slow = max(
+        (v for v in kfc_data.values() if isinstance(v, Mapping) and "gate" in v),
+        key=lambda v: v["gate"]["median_ms"],
+        default=None,
+    )
+    if kfc is not None and kfc.passed is False and slow is not None:
+        out.append(
+            f"- **KFC gate: FAIL at {kfc.measured:.0%} of the 33.3 ms period.** Almost all of it is "
+            f"the offline `patch_descriptor` encoder: {slow['encoder']['median_ms']:.1f} ms for three "
+            f"cameras ({slow['encoder']['median_ms'] / 3:.1f} ms each: NumPy histograms built from "
+            "[224, 224, K] per-pixel temporaries, partly float64); the compare itself takes "
+            f"{slow['compare']['median_ms']:.1f} ms ({slow['compare']['median_ms'] / FRAME_PERIOD_MS:.0%} "
+            f"of the period) and JPEG decoding {slow['jpeg_decode']['median_ms']:.1f} ms. Reaching 10 % "
+            "needs a cheaper descriptor in services/perception/src/iros/perception/encoders.py "
+            "(float32 throughout, cell sums by cv2.resize(INTER_AREA) or integral images instead of "
+            "per-pixel one-hot temporaries), which is outside the files of this change.",
+        )
+    summary = _get(results.get("perception"), "summary") or {}
+    for t in items:
+        if t.name.startswith("key-frame System One path") and t.passed is False:
+            ocr = "doctr" if ", doctr" in t.name else "rapidocr"
+            naive = _get(summary, f"{ocr}/naive", "total_median_ms")
+            one = _get(summary, f"{ocr}/optimized-1t", "total_median_ms")
+            extra = f" (`optimized-1t`: {naive / one:.2f}x)" if naive and one else ""
+            out.append(
+                f"- **{t.name.split(' (')[0]}: FAIL at {t.measured:.2f}x{extra}.** On a 2-core CPU "
+                "shared with other work, batching three cameras buys little (each forward pass is "
+                "already compute-bound) and two concurrent stages compete for the same two cores; the "
+                "gain the design counts on is a GPU's (batched kernels, concurrent streams). Further "
+                "levers named in the issue (OCR only inside detected text regions, half precision, "
+                "cached condition embeddings) live in services/perception and services/matcher, "
+                "outside the files of this change."
+            )
+    reuse = by_name.get("prefix reuse: time to first token on repeated thinks")
+    cold = _get(results.get("reasoner"), "summary", "cold")
+    if reuse is not None and reuse.passed is False and cold:
+        prompt, reused = cold["prompt_tokens"], _get(results.get("reasoner"), "summary", "reused")
+        kept = reused["reused_prefix_tokens"] if reused else 0
+        bound = prompt / max(prompt - kept, 1)
+        out.append(
+            f"- **Prefix reuse: FAIL at {reuse.measured:.2f}x.** A reused think still prefills its "
+            f"own suffix, {prompt - kept:.0f} of the {prompt:.0f} prompt tokens (three new camera "
+            "images through the vision tower, their image tokens and the scene text), and copies "
+            f"the cached {kept:.0f}-token prefix; by token count alone the ratio is bounded near "
+            f"{bound:.1f}x on this small model, and the long cold prefill suffers more from load "
+            "than the short reused one, so the ratio moves with load. A wider margin needs changes "
+            "in services/reasoner (e.g. "
+            "caching the per-frame image embeddings between thinks of the same frame set), "
+            "outside the files of this change."
+        )
+    gpu = results.get("gpu_reasoner_4b")
+    if gpu is None:
+        out.append(
+            "- **System Two, Gemma3-4B:** `benchmarks/gpu_reasoner_4b.py` (CUDA, bf16, budget 150, "
+            "decision latency against the paper's 17-19 s) needs a CUDA GPU; none was visible "
+            "here, so it was skipped. `make bench` runs it on a GPU machine."
+        )
+    out.append(
+        "- The SigLIP, SegFormer and OCR numbers use random weights of the full-size architectures: "
+        "the same FLOPs as the trained models, so the timings hold; their outputs mean nothing. "
+        "docTR's detector with random weights finds arbitrary boxes, so its recognition time is "
+        "only indicative."
+    )
+    return "\n".join(out)
