@@ -11,8 +11,10 @@ from iros.shared.messages import Action, Decision, RangeReading
 
 
 def settings(**overrides: Any) -> ExecutorSettings:
-    """Executor settings for pure tests: no required services (no bus), everything else default."""
-    base: dict[str, Any] = {"required_services": []}
+    """Executor settings for pure tests: no required services (no bus), a turn ends in Hold (so a
+    test sees the turn alone; test_after_turn_can_continue_forward covers the default), everything
+    else default."""
+    base: dict[str, Any] = {"required_services": [], "after_turn": "hold"}
     base.update(overrides)
     return ExecutorSettings.model_validate(base)
 

@@ -30,7 +30,8 @@ def test_forward_keeps_the_robot_centred_for_20_m() -> None:
 
 def test_ccw_90_at_a_junction_ends_aligned_with_the_new_corridor() -> None:
     # The tiny building's junction J at (14, 0): the branch to N runs along +y (yaw 90°).
-    world, trace = run_lockstep(Pose(14.0, 0.0, 0.0), "CCW(90)", 15.0, redecide_s=None)
+    hold = ExecutorSettings(required_services=[], after_turn="hold")
+    world, trace = run_lockstep(Pose(14.0, 0.0, 0.0), "CCW(90)", 15.0, redecide_s=None, settings=hold)
     assert trace.last.status.state == "Hold"
     assert "ccw succeeded: aligned on VP" in trace.last.status.reason
     assert abs(wrap_deg(world.pose.yaw) - 90.0) < 3.0
@@ -38,10 +39,15 @@ def test_ccw_90_at_a_junction_ends_aligned_with_the_new_corridor() -> None:
     view = world.render()["front"]
     assert view.vanishing_point is not None
     assert abs(view.vanishing_point[0] - view.camera.width / 2) < 0.05 * view.camera.width
+    # the default (after_turn: forward) walks on into the branch it turned to
+    world, trace = run_lockstep(Pose(14.0, 0.0, 0.0), "CCW(90)", 15.0, redecide_s=None)
+    assert trace.last.status.state == "Forward" and not world.collided
+    assert world.pose.y > 2.0 and abs(world.pose.x - 14.0) < 0.3
 
 
 def test_turn_back_in_a_corridor_lands_within_180_plus_minus_20() -> None:
-    world, trace = run_lockstep(Pose(8.0, 0.0, 0.0), "TurnBack", 20.0, redecide_s=None)
+    hold = ExecutorSettings(required_services=[], after_turn="hold")
+    world, trace = run_lockstep(Pose(8.0, 0.0, 0.0), "TurnBack", 20.0, redecide_s=None, settings=hold)
     assert trace.last.status.state == "Hold"
     assert abs(abs(wrap_deg(world.pose.yaw)) - 180.0) <= 20.0
     assert abs(abs(wrap_deg(world.pose.yaw)) - 180.0) <= 3.0  # aligned on the corridor's other end

@@ -209,3 +209,20 @@ def test_a_turnover_seen_while_holding_is_answered_by_the_reply(minilm: CachedEm
     trip.on_scene(t_junction(seq=2))
     (again,) = thinks(trip.on_think_reply(first.request.request_id, answer, None, None))
     assert again.request.scene.seq == 2
+
+
+def test_scenes_are_not_decided_while_the_executor_turns(minilm: CachedEmbedder) -> None:
+    """A view in motion during an atomic turn: no decision (the executor would drop it), and no
+    turnover that would stop the turn half-way for a System Two latency."""
+    from iros.shared.messages import ExecutorState
+
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    trip.on_executor_state(ExecutorState(stamp=1.0, state="CCW", action=LEFT, progress=0.4))
+    (paused,) = trip.on_scene(t_junction(seq=1))
+    assert isinstance(paused, Rejected) and paused.reason == "turning"
+    assert trip.on_scene(corridor(seq=2))[0].reason == "turning"
+    trip.on_executor_state(ExecutorState(stamp=2.0, state="Forward", action=FORWARD))
+    (decision,) = decisions(trip.on_scene(corridor(seq=3)))
+    assert decision.action == FORWARD
+    assert thinks(trip.on_scene(t_junction(seq=4)))

@@ -397,6 +397,8 @@ def run_episode(
                 perceive(now, camera_seq)
         executor.set_alive(alive)
         step = executor.step(now)
+        if trip is not None:
+            trip.on_executor_state(step.status)  # what the matcher hears on executor/state
         if step.command.is_stop() and reasoner_free_at > now:
             system_two_wait += dt  # standing still while System Two thinks
         world.apply(step.command)

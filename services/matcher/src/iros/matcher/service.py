@@ -26,6 +26,7 @@ from iros.shared.config import Config
 from iros.shared.messages import (
     ConditionActionTable,
     Decision,
+    ExecutorState,
     FrameSet,
     Goal,
     SceneDescription,
@@ -98,6 +99,7 @@ class MatcherService:
         self.goals = node.subscribe(keys.goal, Goal)
         self.scenes = node.subscribe(keys.scene, SceneDescription)
         self.frames = node.subscribe(keys.frames, FrameSet, latest_wins=True)
+        self.executor = node.subscribe(keys.executor_state, ExecutorState, latest_wins=True)
         self.trip_queries = node.queryable(keys.trip, TripRequest)
         self.decisions = node.publisher(keys.decision, Decision)
         self.by_source: collections.Counter[str] = collections.Counter()
@@ -124,6 +126,8 @@ class MatcherService:
                     effects += self.trip.on_scene(event.message)
                 elif event.inbox is self.frames:
                     self.trip.on_frames(event.message)
+                elif event.inbox is self.executor:
+                    self.trip.on_executor_state(event.message)
                 elif event.inbox is self.goals:
                     node.log.info("goal %s: %s", event.message.id, event.message.text)
                     effects += self.trip.on_goal(event.message, now)

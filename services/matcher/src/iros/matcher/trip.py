@@ -33,6 +33,7 @@ from iros.shared.messages import (
     ActionKind,
     ConditionActionTable,
     Decision,
+    ExecutorState,
     FrameSet,
     Goal,
     SceneDescription,
@@ -45,6 +46,7 @@ TABLE_ACTIONS = frozenset(
     {ActionKind.FORWARD, ActionKind.CW, ActionKind.CCW, ActionKind.TURN_BACK, ActionKind.IDLE}
 )
 HOLD = Action(kind=ActionKind.HOLD)
+TURN_STATES = frozenset({"CW", "CCW", "TurnBack"})  # the executor FSM's atomic turns
 
 
 class Phase(str, enum.Enum):
@@ -114,6 +116,7 @@ class Trip:
         self._last_final_seq = -1
         self._inflight: _Turnover | None = None
         self._pending: _Turnover | None = None
+        self.executor_turning = False  # from executor/state: a CW, CCW or TurnBack is running
 
     # -- inputs
 
@@ -121,6 +124,10 @@ class Trip:
         self.frames[frames.seq] = frames
         while len(self.frames) > self.settings.frame_history:
             del self.frames[min(self.frames)]
+
+    def on_executor_state(self, state: ExecutorState) -> None:
+        """What the executor is doing: scenes are not decided while it runs an atomic turn."""
+        self.executor_turning = state.state in TURN_STATES
 
     def on_goal(self, goal: Goal, now: float) -> list[Effect]:
         if self.goal is not None and goal == self.goal:
@@ -221,6 +228,10 @@ class Trip:
         if not scene.spatial and not scene.texts:
             return [Rejected("empty_scene", f"scene {scene.seq} has no spatial facts and no text")]
         self._last_scene_seq = scene.seq
+        if self.executor_turning and self.settings.pause_while_turning:
+            # A view in motion: the executor finishes the turn before it takes another action,
+            # and a turnover would stop the turn half-way for a System Two latency.
+            return [Rejected("turning", f"scene {scene.seq} arrived while the executor turns")]
 
         verdict = system_one(scene, self.compiled, self.destination_text, self.embedder, self.settings)
         if verdict.source == "arrival":

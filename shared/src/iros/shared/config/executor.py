@@ -171,7 +171,11 @@ class ExecutorSettings(Settings):
         "target angle succeeds when no VP is seen",
     )
     after_turn: Literal["hold", "forward"] = Field(
-        default="hold", description="state after a successful CW/CCW/TurnBack"
+        default="forward",
+        description="state after a successful CW/CCW/TurnBack. forward: a turn at a junction is a "
+        "turn into a corridor, and the robot walks on into it on the VP (the next key frame decides "
+        "again); hold: stand until the next decision, which on an unchanged view is the KFC refresh "
+        "(perception.kfc_max_interval_s) and, if that is a turnover, a System Two latency",
     )
     interrupt_turns: bool = Field(
         default=False,

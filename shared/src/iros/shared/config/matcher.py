@@ -75,6 +75,12 @@ class MatcherSettings(Settings):
         "flight (the same place) is answered by that think's reply, not sent again; turn off when "
         "the executor creeps during turnovers (executor.turnover_behaviour: creep)",
     )
+    pause_while_turning: bool = Field(
+        default=True,
+        description="scenes that arrive while the executor runs an atomic turn (CW, CCW, TurnBack; "
+        "from executor/state) are not decided: the executor would drop the action, and a turnover "
+        "would stop the turn half-way for a System Two latency on a view in motion",
+    )
     table_timeout_s: Seconds = Field(default=60.0, description="per try of reasoner/table")
     table_retries: int = Field(default=3, ge=0, le=20)
     table_retry_backoff_s: Seconds = Field(
