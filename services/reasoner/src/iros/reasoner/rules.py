@@ -159,6 +159,16 @@ def floor_ahead(facts: Sequence[SpatialFact]) -> float:
     )
 
 
+def opening_ahead(facts: Sequence[SpatialFact], direction: Direction, min_coverage: float = 0.05) -> bool:
+    """Whether the front camera still sees the floor of a side opening ahead of the robot (its
+    left or right zone): the mouth is not beside the robot yet, and a turn on the spot would
+    face the wall before it. Once the robot is abreast, only the side camera sees it."""
+    return any(
+        f.label in FLOOR_LABELS and f.camera == "front" and f.side == direction and f.coverage >= min_coverage
+        for f in facts
+    )
+
+
 OPEN_FLOOR: dict[Direction, float] = {"forward": 0.3, "left": 0.25, "right": 0.25}
 """Openness a direction needs to count as a way to go (calibrated on the simulator's
 corridors: a plain side wall scores ~0.1-0.15, an opening branch 0.3-1.2)."""
@@ -239,14 +249,27 @@ def decide(
         if votes[best] > 0.0:
             sign = cited[best][1]
             where = f"sign '{sign.text.text}' on the {sign.text.camera} camera lists room {room}"
-            if best in ("left", "right") and best not in open_dirs and ahead >= APPROACH_FLOOR:
-                return RuleDecision(
-                    action_for("forward"),
-                    f"{where} and points {best}, but the {best} is not open yet: approach the junction",
-                    pending=best,
-                )
+            if best in ("left", "right") and ahead >= APPROACH_FLOOR:
+                if best not in open_dirs:
+                    return RuleDecision(
+                        action_for("forward"),
+                        f"{where} and points {best}, but the {best} is not open yet: approach the junction",
+                        pending=best,
+                    )
+                if opening_ahead(scene.spatial, best):
+                    return RuleDecision(
+                        action_for("forward"),
+                        f"{where} and points {best}; the opening is still ahead: drive up to it",
+                        pending=best,
+                    )
             return RuleDecision(action_for(best, turn_degrees), f"{where} and points {best}")
         if pending is not None and pending in open_dirs:
+            if opening_ahead(scene.spatial, pending) and ahead >= APPROACH_FLOOR:
+                return RuleDecision(
+                    action_for("forward"),
+                    f"the {pending} is opening, as the last sign said; still ahead: drive up to it",
+                    pending=pending,
+                )
             return RuleDecision(
                 action_for(pending, turn_degrees), f"the {pending} is open now, as the last sign said"
             )
