@@ -68,3 +68,17 @@ def test_an_obstacle_range_stops_it_within_the_stop_distance() -> None:
     assert all(r.command.is_stop() for r in trace.results[stopped_at:])
     x_at_stop = trace.poses[stopped_at].x
     assert world.pose.x - x_at_stop < 0.01
+
+
+def test_a_turn_decided_before_the_mouth_drives_up_to_the_branch_centre_first() -> None:
+    # 2 m before the left branch's mouth (x 13..15): the side camera sees it, the robot is not there
+    hold = ExecutorSettings(required_services=[], after_turn="hold")
+    world, trace = run_lockstep(Pose(11.0, 0.0, 0.0), "CCW(90)", 20.0, redecide_s=None, settings=hold)
+    assert trace.last.status.state == "Hold" and not world.collided
+    assert abs(world.pose.x - 14.0) < 0.35, world.pose  # turned on the branch's centre line
+    assert abs(wrap_deg(world.pose.yaw) - 90.0) < 5.0
+    assert any("entering: left side" in r.status.reason for r in trace.results)
+    # on the spot (turn_entry_m: 0) it turns where it stands, facing the corridor's wall
+    spot = hold.model_copy(update={"turn_entry_m": 0.0})
+    world, _ = run_lockstep(Pose(11.0, 0.0, 0.0), "CCW(90)", 20.0, redecide_s=None, settings=spot)
+    assert abs(world.pose.x - 11.0) < 0.1

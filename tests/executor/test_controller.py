@@ -366,3 +366,24 @@ def test_the_robot_never_moves_faster_than_its_limits(steps: list) -> None:
         if front_range is not None and front_range < controller.settings.stop_distance_m:
             assert cmd.is_stop()
         previous = cmd
+
+
+def test_side_openings_remember_where_each_side_opened() -> None:
+    import math
+
+    from iros.executor.controller import side_openings
+    from iros.shared.messages import RangeReading
+
+    s = settings()
+
+    def reading(left: float, right: float) -> RangeReading:
+        return RangeReading(stamp=0.0, ranges_m={"left": left, "right": right, "front": 3.0})
+
+    state = dict(side_openings({}, reading(5.0, 0.9), 0.0, s))
+    assert state["left"] == -math.inf and math.isnan(state["right"])  # open from the start; a wall
+    state = dict(side_openings(state, reading(5.0, 4.0), 2.5, s))
+    assert state == {"left": -math.inf, "right": 2.5}  # the right opened at 2.5 m of odometry
+    state = dict(side_openings(state, reading(0.9, 4.0), 3.0, s))
+    assert math.isnan(state["left"]) and state["right"] == 2.5
+    state = dict(side_openings(state, reading(4.0, 4.0), 4.0, s))
+    assert state["left"] == 4.0

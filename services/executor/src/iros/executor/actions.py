@@ -1,8 +1,10 @@
 """The built-in behaviours of the paper's action set (paper §4.3).
 
 - Forward: steer onto the oldest stable VP with the PID and drive; it never ends by itself.
-- CW(N) / CCW(N): rotate by commanded-yaw integration; near N, pick the rightmost (CW) or
-  leftmost (CCW) stable VP and align onto it; succeed once aligned for ``pid.settle_s``.
+- CW(N) / CCW(N): for a turn into a side corridor (N >= 60°, side sensors configured), first
+  drive on until that side's sensor has read open for ``turn_entry_m``; then rotate by
+  commanded-yaw integration; near N, pick the rightmost (CW) or leftmost (CCW) stable VP and
+  align onto it; succeed once aligned for ``pid.settle_s``.
 - TurnBack: the same around 180° ± 20°, picking a VP first seen after the halfway point.
 - Idle (arrived) and Hold: stand still.
 """
@@ -90,12 +92,15 @@ class Forward:
         return Outcome(ForwardMemory(track.id, pid), Twist(vx, 0.0, wz), note=note)
 
 
-Phase = Literal["rotate", "capture", "align"]
+Phase = Literal["enter", "rotate", "capture", "align"]
+ENTRY_MIN_DEG = 60.0  # turns this large go into a side corridor; smaller ones are heading corrections
 
 
 @dataclass(frozen=True)
 class TurnMemory:
     phase: Phase = "rotate"
+    yaw0: float = 0.0  # ctx.yaw when the rotation began (the entry drive may steer a little)
+    drive: ForwardMemory = field(default_factory=ForwardMemory)
     track_id: int | None = None
     pid: PidState = field(default_factory=PidState)
     settle: SettleTimer = field(default_factory=SettleTimer)
@@ -129,15 +134,40 @@ class Turn:
         return settings.capture_window_deg
 
     def start(self, request: ActionRequest, ctx: StepContext) -> TurnMemory:
-        return TurnMemory()
+        s = ctx.settings
+        enters = (
+            self.rule != "newest"
+            and s.turn_entry_m > 0.0
+            and len(s.centring_sensors) == 2
+            and self.target_deg(request, s) >= ENTRY_MIN_DEG
+        )
+        return TurnMemory(phase="enter" if enters else "rotate", yaw0=ctx.yaw)
 
-    def _turned(self, ctx: StepContext) -> float:
-        return math.degrees(self.direction * ctx.yaw)
+    def _turned(self, ctx: StepContext, memory: TurnMemory) -> float:
+        return math.degrees(self.direction * (ctx.yaw - memory.yaw0))
+
+    def _enter(self, memory: TurnMemory, ctx: StepContext) -> Outcome | None:
+        """Drive on until the opening on the turn's side is beside the robot (its side sensor
+        has read open for ``turn_entry_m``), so the turn happens on the branch's centre line
+        and not at the mouth's edge, facing the wall. None once it is time to rotate."""
+        s = ctx.settings
+        sensor = s.centring_sensors[0 if self.direction == 1 else 1]
+        if ctx.side_open_m is None:
+            return None  # no fresh ranges: turn here
+        opened = ctx.side_open_m.get(sensor)
+        if opened is not None and opened >= s.turn_entry_m:
+            return None
+        if ctx.distance >= s.turn_approach_max_m:
+            return None  # the side never opened (or no sensor sees it): turn here
+        drive = Forward().step(memory.drive, ActionRequest("forward", None, None), ctx)
+        where = "wall" if opened is None else f"open for {opened:.2f} m"
+        note = f"entering: {sensor} side {where}, driven {ctx.distance:.1f} m"
+        return Outcome(replace(memory, drive=drive.memory), drive.twist, note=note, rejects=drive.rejects)
 
     def _pick(self, memory: TurnMemory, target: float, ctx: StepContext) -> VpTrack | None:
         """A stable track that ends the turn within tolerance of the target, by the rule."""
         s = ctx.settings
-        turned = self._turned(ctx)
+        turned = self._turned(ctx, memory)
         tol = self.tolerance_deg(s)
         tracker = ctx.tracker
         feasible = tuple(
@@ -154,7 +184,12 @@ class Turn:
     def step(self, memory: TurnMemory, request: ActionRequest, ctx: StepContext) -> Outcome:
         s = ctx.settings
         target = self.target_deg(request, s)
-        turned = self._turned(ctx)
+        if memory.phase == "enter":
+            entering = self._enter(memory, ctx)
+            if entering is not None:
+                return entering
+            memory = replace(memory, phase="rotate", yaw0=ctx.yaw)
+        turned = self._turned(ctx, memory)
         progress = max(0.0, min(1.0, turned / target))
         if memory.halfway_at is None and turned >= target / 2.0:
             memory = replace(memory, halfway_at=ctx.now)

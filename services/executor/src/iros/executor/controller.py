@@ -79,6 +79,8 @@ class ControllerState:
     latest_frame_seq: int = -1
     creep_pid: PidState = field(default_factory=PidState)
     reason: str = ""
+    odom_m: float = 0.0  # commanded forward distance over the whole run (m)
+    opened_at_m: tuple[tuple[str, float], ...] = ()  # side sensor -> odom_m when it read open (side_openings)
 
 
 @dataclass(frozen=True)
@@ -129,8 +131,11 @@ class Controller:
             sstate = replace(sstate, alive=inputs.alive)
         if inputs.scene:
             sstate = replace(sstate, scene_at=now)
+        odom = state.odom_m + abs(state.last_twist.vx) * dt
+        opened_at = state.opened_at_m
         if inputs.ranges is not None:
             sstate = safety.observe_range(sstate, inputs.ranges, now, s)
+            opened_at = side_openings(dict(state.opened_at_m), inputs.ranges, odom, s)
         fsm, tracker = state.fsm, state.tracker
         min_seq, latest_seq = state.min_decision_seq, state.latest_frame_seq
         if inputs.frame_seq is not None:
@@ -206,7 +211,16 @@ class Controller:
         reason = verdict.reason
         if verdict.mode == "go":
             before = fsm
-            fsm, outcome = step_behaviour(fsm, self.registry, now, dt, tracker, s, self._lateral(sstate, now))
+            fsm, outcome = step_behaviour(
+                fsm,
+                self.registry,
+                now,
+                dt,
+                tracker,
+                s,
+                self._lateral(sstate, now),
+                self._side_open(sstate, opened_at, odom, now),
+            )
             rejected.extend(outcome.rejects)
             target = outcome.twist
             reason = outcome.note or fsm.last_result
@@ -233,6 +247,8 @@ class Controller:
             latest_seq,
             creep_pid,
             reason,
+            odom,
+            opened_at,
         )
         command = VelocityCommand(
             seq=state.cmd_seq, stamp=max(0.0, now), vx=twist.vx, vy=twist.vy, wz=twist.wz, ttl_s=s.cmd_ttl_s
@@ -245,6 +261,18 @@ class Controller:
         if sstate.range_at is None or now - sstate.range_at > RANGE_FRESH_S:
             return None
         return safety.lateral_offset(dict(sstate.side_ranges), self.settings)
+
+    def _side_open(
+        self,
+        sstate: safety.SafetyState,
+        opened_at: tuple[tuple[str, float], ...],
+        odom: float,
+        now: float,
+    ) -> dict[str, float] | None:
+        """Per side sensor reading an opening: metres driven since; None without fresh ranges."""
+        if sstate.range_at is None or now - sstate.range_at > RANGE_FRESH_S:
+            return None
+        return {name: odom - at for name, at in opened_at if not math.isnan(at)}
 
     def _busy(self, fsm: FsmState, name: str, decision: Decision) -> bool:
         """A running turn is finished first: only stops and the same turn get through."""
@@ -273,6 +301,26 @@ class Controller:
             estop=state.safety.estop,
             reason=(state.reason or fsm.note or fsm.state.lower())[:512],
         )
+
+
+def side_openings(
+    opened_at: dict[str, float], reading: RangeReading, odom: float, settings: ExecutorSettings
+) -> tuple[tuple[str, float], ...]:
+    """Where (odometry) each side sensor began to read an opening (beyond centring_max_range_m):
+    NaN while it reads a wall, -inf when it read open from the first reading on (open since
+    before anyone knew: the robot starts, or restarts, inside the opening). A sensor missing
+    from the reading is forgotten."""
+    out: dict[str, float] = {}
+    for name in settings.centring_sensors:
+        value = reading.ranges_m.get(name)
+        if value is None:
+            continue
+        if value <= settings.centring_max_range_m:
+            out[name] = math.nan
+            continue
+        before = opened_at.get(name)
+        out[name] = -math.inf if before is None else (odom if math.isnan(before) else before)
+    return tuple(sorted(out.items()))
 
 
 def _candidate_ok(candidate: VpCandidate) -> bool:

@@ -31,7 +31,7 @@ import enum
 import importlib
 import importlib.metadata
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
@@ -78,6 +78,8 @@ class StepContext:
     distance: float  # commanded forward distance integrated since the action started, m
     started_at: float
     lateral: float | None = None  # metres right of the corridor centre (side sensors), if known
+    # per side sensor now reading an opening: metres driven since it opened; None: no fresh ranges
+    side_open_m: Mapping[str, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -227,8 +229,11 @@ def _context(
     tracker: TrackerState,
     settings: ExecutorSettings,
     lateral: float | None = None,
+    side_open_m: Mapping[str, float] | None = None,
 ) -> StepContext:
-    return StepContext(now, dt, tracker, settings, fsm.yaw, fsm.distance, fsm.started_at, lateral)
+    return StepContext(
+        now, dt, tracker, settings, fsm.yaw, fsm.distance, fsm.started_at, lateral, side_open_m
+    )
 
 
 def enter(
@@ -320,12 +325,13 @@ def step_behaviour(
     tracker: TrackerState,
     settings: ExecutorSettings,
     lateral: float | None = None,
+    side_open_m: Mapping[str, float] | None = None,
 ) -> tuple[FsmState, Outcome]:
     """Run the current behaviour one step and apply the success/failure transitions."""
     if fsm.state == ESTOP_STATE:
         return fsm, Outcome(fsm.memory, STOP, Status.RUNNING, fsm.progress, fsm.note)
     behaviour = registry.behaviours[fsm.request.name]
-    ctx = _context(fsm, now, dt, tracker, settings, lateral)
+    ctx = _context(fsm, now, dt, tracker, settings, lateral, side_open_m)
     outcome = behaviour.step(fsm.memory, fsm.request, ctx)
     if outcome.status is Status.SUCCEEDED:
         checks = registry.success_checks.get(fsm.request.name, [])

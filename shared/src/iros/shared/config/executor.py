@@ -170,6 +170,20 @@ class ExecutorSettings(Settings):
         description="a turn only succeeds by VP alignment; otherwise the integrated yaw reaching the "
         "target angle succeeds when no VP is seen",
     )
+    turn_entry_m: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=5.0,
+        description="a CW/CCW of 60° or more first drives on until the side sensor of that side has "
+        "read an opening for this far (half a corridor width: the turn is then on the branch's "
+        "centre line, not at the mouth's edge); 0 turns on the spot",
+    )
+    turn_approach_max_m: float = Field(
+        default=3.0,
+        ge=0.0,
+        le=20.0,
+        description="the entry drive gives up after this far (the side never opened: turn where it is)",
+    )
     after_turn: Literal["hold", "forward"] = Field(
         default="forward",
         description="state after a successful CW/CCW/TurnBack. forward: a turn at a junction is a "
