@@ -13,7 +13,7 @@ up:
 camera:
   source: sim
   preset: tiny
-  goal_room: "303"           # on the main corridor; 306 (left at the junction) does not arrive reliably yet
+  goal_room: "306"           # left at the junction: sign, turnover, turn; `iros demo --goal 303` stays on the main corridor
   width: 320                 # closed loop on a 2-core CPU; the robot runs 640x480
   height: 240
   rate_hz: 5
