@@ -6,12 +6,20 @@ db_mobilenet_v3_large + crnn_mobilenet_v3_small, and rapidocr-onnxruntime (its s
 models). Three 640x480 cameras from the simulator (or the test corridors if the simulator
 is not installed), every frame set forced to be a key frame.
 
-    naive:        each camera through each model on its own, stages one after another
-    optimized:    cameras batched in one forward pass, segmentation || OCR on two threads
-    optimized-1t: the same with one torch intra-op thread (perception.torch_threads: 1), so the
-                  two concurrent stages do not oversubscribe a 2-core CPU
+    naive:          each camera through each model on its own, stages one after another, OCR
+                    on the whole images
+    optimized:      cameras batched in one forward pass, OCR only inside the segmentation's
+                    signboard/poster regions (perception.ocr_regions: segmentation), OCR ||
+                    vanishing points + zones on two threads
+    optimized-full: batched cameras, segmentation || OCR of the whole images on two threads
+                    (the defaults: what perception does without the new option)
 
 All configurations share the models and are interleaved key frame by key frame.
+
+SegFormer runs at full cost, but random weights give meaningless masks (text regions would
+be anywhere or nowhere), so the masks handed on are the simulator's ground-truth labels:
+what a trained SegFormer-ADE20K is expected to find ('signboard, sign', 'poster'). Every
+configuration gets the same masks, so vanishing points and zones do the same work too.
 
     .venv/bin/python benchmarks/bench_perception.py [--reps 3] [--json out.json]
 """
@@ -22,7 +30,9 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -30,7 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from common import machine, markdown_table, percentile, write_json
 
-from iros.shared.messages import FrameSet
+from iros.shared.messages import CameraImage, FrameSet
 
 STAGES = ("encoder", "kfc", "segmentation", "vp_zones", "ocr", "description", "total")
 
@@ -76,7 +86,27 @@ def build_models():  # -> encoder, segmenter, doctr, rapidocr
     processor = SegformerImageProcessor(size={"height": 512, "width": 512})
     segmenter = SegformerSegmenter(segformer, processor, "cpu", torch.float32)
     doctr = DoctrReader.build("db_mobilenet_v3_large", "crnn_mobilenet_v3_small", weights=None)
-    return encoder, segmenter, doctr, RapidOcrReader()
+    return encoder, SimMasksAfterSegformer(segmenter), doctr, RapidOcrReader()
+
+
+class SimMasksAfterSegformer:
+    """SegFormer's full forward pass (the cost), then the simulator's label masks (the content)."""
+
+    name = "segformer"
+
+    def __init__(self, segformer: Any) -> None:
+        self.segformer = segformer
+
+    def segment(
+        self, images: Sequence[np.ndarray], cameras: Sequence[CameraImage]
+    ) -> list[np.ndarray | None]:
+        masks = self.segformer.segment(images, cameras)
+        out: list[np.ndarray | None] = []
+        for camera, mask in zip(cameras, masks, strict=True):
+            labels = camera.labels.to_numpy() if camera.labels is not None else None
+            same = labels is not None and mask is not None and labels.shape == mask.shape
+            out.append(labels if same else mask)
+        return out
 
 
 PAPER_ORIN_MS: dict[str, str] = {  # the paper's Jetson Orin NX 16 GB figures (a different machine)
@@ -86,14 +116,18 @@ PAPER_ORIN_MS: dict[str, str] = {  # the paper's Jetson Orin NX 16 GB figures (a
     "total": "700-900 (System One, with matching)",
 }
 
-# name -> (ocr, batched cameras + parallel stages, torch intra-op threads)
-CONFIGS: dict[str, tuple[str, bool, int]] = {
-    "doctr/naive": ("doctr", False, 2),
-    "doctr/optimized": ("doctr", True, 2),
-    "doctr/optimized-1t": ("doctr", True, 1),
-    "rapidocr/naive": ("rapidocr", False, 2),
-    "rapidocr/optimized": ("rapidocr", True, 2),
-    "rapidocr/optimized-1t": ("rapidocr", True, 1),
+# name -> (ocr, batched cameras + parallel stages, torch intra-op threads, perception.ocr_regions)
+CONFIGS: dict[str, tuple[str, bool, int, str]] = {
+    "doctr/naive": ("doctr", False, 2, "full"),
+    "doctr/optimized": ("doctr", True, 2, "segmentation"),
+    "doctr/optimized-full": ("doctr", True, 2, "full"),
+    "rapidocr/naive": ("rapidocr", False, 2, "full"),
+    "rapidocr/optimized": ("rapidocr", True, 2, "segmentation"),
+    "rapidocr/optimized-full": ("rapidocr", True, 2, "full"),
+}
+VARIANTS: dict[str, str] = {
+    "optimized": "batched cameras, OCR in segmentation regions || zones",
+    "optimized-full": "batched cameras, segmentation || whole-image OCR",
 }
 
 
@@ -141,8 +175,10 @@ def main() -> int:
     default_threads = torch.get_num_threads()
     print(f"models built in {time.perf_counter() - t0:.1f} s; {machine()}", flush=True)
     pipelines = {}
-    for name, (ocr_name, fast, _threads) in CONFIGS.items():
-        settings = PerceptionSettings(batch_cameras=fast, parallel_stages=fast, ocr=ocr_name)
+    for name, (ocr_name, fast, _threads, regions) in CONFIGS.items():
+        settings = PerceptionSettings(
+            batch_cameras=fast, parallel_stages=fast, ocr=ocr_name, ocr_regions=regions
+        )
         pipelines[name] = Perception(encoder, segmenter, readers[ocr_name], settings, time.perf_counter)
     results: dict[str, dict[str, list[float]]] = {name: {s: [] for s in STAGES} for name in CONFIGS}
     order = list(CONFIGS)
@@ -174,15 +210,19 @@ def main() -> int:
         summary[name] |= {f"{s}_p95_ms": percentile(v, 0.95) for s, v in times.items()}
     for ocr_name in ("doctr", "rapidocr"):
         label = "docTR db_mobilenet_v3_large + crnn_mobilenet_v3_small" if ocr_name == "doctr" else "rapidocr"
-        for variant, note in (("optimized", f"torch x{default_threads}"), ("optimized-1t", "torch x1")):
+        for variant, note in VARIANTS.items():
             print(
                 f"\n### Key frame, SigLIP-base + SegFormer-b0 (512x512) + {label}: naive (per camera, "
-                f"stages in sequence, torch x{default_threads}) vs {variant} (batched cameras, "
-                f"segmentation || OCR, {note}); n={args.reps}, random weights, CPU\n"
+                f"stages in sequence, whole-image OCR) vs {variant} ({note}); torch x{default_threads}, "
+                f"n={args.reps}, random weights, CPU\n"
             )
             naive, fast = results[f"{ocr_name}/naive"], results[f"{ocr_name}/{variant}"]
             print(markdown_table(headers, stage_rows(naive, fast)))
-    print("\n(segmentation and ocr overlap when optimized, so total < the sum of the stages)")
+    print(
+        "\n(optimized-full overlaps segmentation and ocr, optimized overlaps ocr and vp_zones, so "
+        "their total is less than the sum of the stages; masks: the simulator's labels after "
+        "SegFormer's forward pass, see the script's docstring)"
+    )
     print(f"\nwall time {time.perf_counter() - t0:.0f} s")
     write_json(
         args.json,

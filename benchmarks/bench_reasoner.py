@@ -3,7 +3,9 @@
 A small random Gemma3 (the real architecture classes, Gemma3's real tokenizer, hidden 512,
 6 layers) thinks on a T-junction scene with three camera images and the rule-based table
 in its prompt. "cold" prefills the whole prompt each think; "reused" prefills the static
-prefix (system prompt + goal + table) once per trip and copies its KV cache per think.
+prefix (system prompt + goal + table + views heading) once per trip and copies its KV cache
+per think. The modes alternate think by think (ABBA); the ratio is the median of the paired
+cold / reused ratios.
 Prints a Markdown table. Needs the tokenizer: services/reasoner/fetch_tokenizer.sh.
 
     .venv/bin/python benchmarks/bench_reasoner.py [--repeats 5] [--budget 24]
@@ -77,9 +79,17 @@ def main() -> int:
     for backend in backends.values():
         backend.think_result(request(0))  # warm-up (and, when reusing, the trip's one prefill)
     results: dict[str, list[Any]] = {mode: [] for mode in modes}
-    for i in range(args.repeats):  # interleaved, so that load from other processes hits both alike
-        for mode, backend in backends.items():
-            results[mode].append(backend.think_result(request(i + 1)))
+    order = list(modes)
+    for i in range(args.repeats):
+        # Interleaved, the order alternating (ABBA), so that load from other processes (and
+        # whatever the previous think left in the caches) hits both alike; both modes think on
+        # the same request.
+        for mode in order if i % 2 == 0 else order[::-1]:
+            results[mode].append(backends[mode].think_result(request(i + 1)))
+    # Each cold think and the reused one next to it saw about the same load: the median of
+    # these paired ratios moves less with load drifting over the run than a ratio of medians.
+    pairs = zip(results["cold"], results["reused"], strict=True)
+    paired = [c.stats.ttft_s / r.stats.ttft_s for c, r in pairs]
     rows = []
     ttft: dict[str, float] = {}
     for mode, runs in results.items():
@@ -101,7 +111,10 @@ def main() -> int:
     print("| " + " | ".join(header) + " | tokens | tokens/s |")
     print("|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
-    print(f"\nTTFT ratio cold / reused: {ttft['cold'] / ttft['reused']:.2f}x (target >= 3x)")
+    print(
+        f"\nTTFT ratio cold / reused: {statistics.median(paired):.2f}x, median of {len(paired)} interleaved "
+        f"pairs (ratio of the medians {ttft['cold'] / ttft['reused']:.2f}x; target >= 3x)"
+    )
     if args.json:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         from common import machine, percentile, write_json
@@ -127,7 +140,9 @@ def main() -> int:
                 "budget": args.budget,
                 "repeats": args.repeats,
                 "summary": summary,
-                "ttft_ratio_median": ttft["cold"] / ttft["reused"],
+                "ttft_ratio_median": statistics.median(paired),
+                "ttft_ratio_of_medians": ttft["cold"] / ttft["reused"],
+                "ttft_ratios_paired": paired,
             },
         )
     return 0

@@ -228,8 +228,11 @@ def docs_page(
         "SigLIP-base patch16-224 on three 640x480 cameras, SegFormer-b0 at 512x512, docTR "
         "(db_mobilenet_v3_large + crnn_mobilenet_v3_small) or rapidocr, vanishing point + zones, "
         "description, all-MiniLM-L6-v2 matching. Naive: each camera on its own, stages in "
-        "sequence; optimized: cameras batched, segmentation || OCR. The paper's column is a "
-        "Jetson Orin NX 16 GB (GPU): a different machine, for reference only.",
+        "sequence, OCR on the whole images; optimized: cameras batched, OCR only inside the "
+        "segmentation's signboard/poster regions, OCR || vanishing points + zones (masks: the "
+        "simulator's labels after SegFormer's full forward pass, as random weights segment "
+        "nothing). The paper's column is a Jetson Orin NX 16 GB (GPU): a different machine, for "
+        "reference only.",
         "",
         system_one,
         "",
@@ -248,11 +251,14 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
         "(no `model_dump()` dict tree first; byte-identical output, checked by "
         "tests/benchmarks/test_codec_equivalence.py): see the codec before/after table in the bus "
         "section. Validation keeps the received JPEG `bytes` objects as they are (no copy). Key "
-        "frames batch the three cameras in one forward pass and run segmentation "
-        "and OCR concurrently (`perception.batch_cameras`, `perception.parallel_stages`); "
-        "`optimized-1t` adds `perception.torch_threads: 1` so the two concurrent stages do not "
-        "oversubscribe two cores. System Two reuses the KV cache of its static prefix "
-        "(`reasoner.prefix_cache`).",
+        "frames batch the three cameras in one forward pass (`perception.batch_cameras`); "
+        "`optimized` also reads text only inside the segmentation's signboard/poster regions "
+        "(`perception.ocr_regions: segmentation`, OCR || vanishing points + zones), "
+        "`optimized-full` is the defaults (segmentation || whole-image OCR, "
+        "`perception.parallel_stages`). The offline KFC descriptor is one vectorised pass over "
+        "the three cameras (same descriptors, checked by "
+        "tests/perception/test_descriptor_equivalence.py). System Two reuses the KV cache of its "
+        "static prefix (`reasoner.prefix_cache`).",
     ]
     by_name = {t.name.split(" (")[0]: t for t in items}
     bus = by_name.get("bus overhead for a FrameSet")
@@ -288,26 +294,28 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
             f"cameras ({slow['encoder']['median_ms'] / 3:.1f} ms each: NumPy histograms built from "
             "[224, 224, K] per-pixel temporaries, partly float64); the compare itself takes "
             f"{slow['compare']['median_ms']:.1f} ms ({slow['compare']['median_ms'] / FRAME_PERIOD_MS:.0%} "
-            f"of the period) and JPEG decoding {slow['jpeg_decode']['median_ms']:.1f} ms. Reaching 10 % "
-            "needs a cheaper descriptor in services/perception/src/iros/perception/encoders.py "
-            "(float32 throughout, cell sums by cv2.resize(INTER_AREA) or integral images instead of "
-            "per-pixel one-hot temporaries), which is outside the files of this change.",
+            f"of the period) and JPEG decoding {slow['jpeg_decode']['median_ms']:.1f} ms. The "
+            "descriptor is already one vectorised pass (bincounts over lookup tables); about 3 ms "
+            "of it is cv2.resize (INTER_AREA, 640x480 -> 224x224, kept so the descriptor stays the "
+            "same). JPEG decoding, the black-frame check, that resize and the compare alone exceed "
+            "10 % of the period on this 2-core machine; a smaller decode (libjpeg's DCT scaling) "
+            "would change the descriptor and so the KFC decisions.",
         )
     summary = _get(results.get("perception"), "summary") or {}
     for t in items:
         if t.name.startswith("key-frame System One path") and t.passed is False:
             ocr = "doctr" if ", doctr" in t.name else "rapidocr"
             naive = _get(summary, f"{ocr}/naive", "total_median_ms")
-            one = _get(summary, f"{ocr}/optimized-1t", "total_median_ms")
-            extra = f" (`optimized-1t`: {naive / one:.2f}x)" if naive and one else ""
+            full = _get(summary, f"{ocr}/optimized-full", "total_median_ms")
+            extra = f" (`optimized-full`, the defaults: {naive / full:.2f}x)" if naive and full else ""
             out.append(
                 f"- **{t.name.split(' (')[0]}: FAIL at {t.measured:.2f}x{extra}.** On a 2-core CPU "
                 "shared with other work, batching three cameras buys little (each forward pass is "
                 "already compute-bound) and two concurrent stages compete for the same two cores; the "
-                "gain the design counts on is a GPU's (batched kernels, concurrent streams). Further "
-                "levers named in the issue (OCR only inside detected text regions, half precision, "
-                "cached condition embeddings) live in services/perception and services/matcher, "
-                "outside the files of this change."
+                "gain the design counts on is a GPU's (batched kernels, concurrent streams). OCR in "
+                "text regions removes most of the OCR time; what is left is SigLIP and SegFormer "
+                "(about 40 % of SegFormer's time is upsampling 150 class logits to 640x480 before the "
+                "argmax), which naive and optimized share. Half precision does not apply on this CPU."
             )
     reuse = by_name.get("prefix reuse: time to first token on repeated thinks")
     cold = _get(results.get("reasoner"), "summary", "cold")
@@ -321,10 +329,10 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
             "images through the vision tower, their image tokens and the scene text), and copies "
             f"the cached {kept:.0f}-token prefix; by token count alone the ratio is bounded near "
             f"{bound:.1f}x on this small model, and the long cold prefill suffers more from load "
-            "than the short reused one, so the ratio moves with load. A wider margin needs changes "
-            "in services/reasoner (e.g. "
-            "caching the per-frame image embeddings between thinks of the same frame set), "
-            "outside the files of this change."
+            "than the short reused one, so the ratio moves with load. About 60 ms of every time to "
+            "first token is the final projection onto Gemma3's real 262k vocabulary, large only "
+            "because this benchmark model is tiny (hidden 512): it costs cold and reused alike. "
+            "Without it cold is about 3.4x reused; feeding the model less is not an option."
         )
     gpu = results.get("gpu_reasoner_4b")
     if gpu is None:

@@ -75,7 +75,7 @@ BENCHES: tuple[Bench, ...] = (
     ),
     Bench(
         "reasoner", "System Two on CPU: small Gemma3, prefix reuse", "bench_reasoner.py",
-        {"full": ["--repeats", "7"], "quick": ["--repeats", "2"], "smoke": ["--repeats", "1"]},
+        {"full": ["--repeats", "11"], "quick": ["--repeats", "2"], "smoke": ["--repeats", "1"]},
         240,
     ),
     Bench(

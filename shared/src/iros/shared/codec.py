@@ -8,6 +8,7 @@ msgpack, envelope, version, kind and model validation; each failure raises
 
 from __future__ import annotations
 
+import threading
 from typing import Literal, TypeVar
 
 import msgpack
@@ -40,9 +41,20 @@ def encode(message: Message) -> bytes:
     the two agree (tests/benchmarks/test_codec_equivalence.py checks every message type);
     bytes fields (JPEG images) are packed straight from the model.
     """
-    return msgpack.packb(
-        {"v": SCHEMA_VERSION, "k": message.KIND, "d": message.__dict__}, use_bin_type=True, default=_default
-    )
+    return _packer().pack({"v": SCHEMA_VERSION, "k": message.KIND, "d": message.__dict__})
+
+
+_local = threading.local()
+
+
+def _packer() -> msgpack.Packer:
+    # One Packer per thread, reused: packb() builds a Packer (and its 1 MiB buffer) per call,
+    # which costs more than the packing for small messages. A Packer is not thread-safe, and
+    # encode runs on service threads and on Zenoh's callback threads (replies), hence per thread.
+    packer = getattr(_local, "packer", None)
+    if packer is None:
+        packer = _local.packer = msgpack.Packer(use_bin_type=True, default=_default, autoreset=True)
+    return packer
 
 
 def _default(value: object) -> object:

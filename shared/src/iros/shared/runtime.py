@@ -354,6 +354,7 @@ class Node:
         self._inboxes: list[Inbox[Any] | QueryInbox[Any] | _Queue] = []
         self._publishers: list[Publisher[Any]] = []
         self._replies = _Queue(self, capacity=256, latest_wins=False)
+        self._queues: list[_Queue] = [self._replies]  # what next_event polls, round robin
         self._rr = 0
         self._closed = False
         # The health token is declared when the service first waits for an event (or calls
@@ -438,14 +439,19 @@ class Node:
             qos.capacity if capacity is None else capacity,
         )
         inbox._subscriber = self.session.declare_subscriber(key, inbox._on_sample)
-        self._inboxes.append(inbox)
+        self._add(inbox)
         return inbox
 
     def queryable(self, key: str, kind: type[M], *, capacity: int = 16) -> QueryInbox[M]:
         inbox = QueryInbox(self, key, kind, capacity)
         inbox._queryable = self.session.declare_queryable(key, inbox._on_query)
-        self._inboxes.append(inbox)
+        self._add(inbox)
         return inbox
+
+    def _add(self, inbox: Inbox[Any] | QueryInbox[Any]) -> None:
+        with self._cond:  # next_event may be polling on another thread
+            self._inboxes.append(inbox)
+            self._queues = [*self._queues, inbox.queue]
 
     # -- receiving
 
@@ -473,7 +479,7 @@ class Node:
                 self._cond.wait(0.1 if remaining is None else min(remaining, 0.1))
 
     def _pop_locked(self) -> Event | None:
-        queues = [self._replies] + [i.queue for i in self._inboxes if not isinstance(i, _Queue)]
+        queues = self._queues  # built once per declaration, not once per event
         n = len(queues)
         for i in range(n):  # round robin, so a busy key cannot starve the others
             queue = queues[(self._rr + i) % n]

@@ -83,75 +83,122 @@ class PatchDescriptorEncoder:
         # flat: its mass goes to the flat bin, so sensor noise on a bare wall is no "edge".
         self.flat_gradient = flat_gradient
         self.structure_weight = structure_weight
+        # Lookup tables and index grids, built on first use (they depend only on the settings).
+        self._cell_cache: dict[tuple[int, int, int], np.ndarray] = {}
+        self._intensity: np.ndarray | None = None
+        self._hue: np.ndarray | None = None
 
     @property
     def dim(self) -> int:
         return self.orientation_bins + 1 + self.intensity_bins + self.hue_bins + 1
 
     def encode(self, images: Sequence[np.ndarray]) -> list[Encoding]:
-        return [self._encode_one(image) for image in images]
+        if not images:
+            return []
+        # All cameras in one pass: per-cell histograms are weighted bincounts over an
+        # (image, cell, bin) index, not sums of per-pixel one-hot [size, size, K] arrays.
+        n, g = len(images), self.grid
+        smalls = [cv2.resize(i, (self.size, self.size), interpolation=cv2.INTER_AREA) for i in images]
+        gray = np.stack([cv2.cvtColor(s, cv2.COLOR_RGB2GRAY) for s in smalls])
+        planes = [cv2.split(cv2.cvtColor(s, cv2.COLOR_RGB2HSV_FULL)) for s in smalls]
+        hue_level = np.stack([p[0] for p in planes])
+        sat_level = np.stack([p[1] for p in planes])
+        cells = n * g * g
 
-    def goal_similarity(self, encodings: Sequence[Encoding], text: str) -> float | None:
-        return None  # a classical descriptor has no text tower; arrival then relies on OCR
+        structure = self._orientation_cells(gray, n)
+        # Intensity: a pixel's soft histogram depends on its grey level alone, so a cell's
+        # sum is its 256-level grey histogram times a [256, bins] table.
+        counts = np.bincount((self._cell_index(n, 256) + gray).ravel(), minlength=cells * 256)
+        # einsum, not matmul: a BLAS call wakes OpenBLAS's threads, whose spinning on a
+        # 2-core CPU slows every other step (measured: the whole encode 2x slower).
+        grey_hist = counts.reshape(cells, 256).astype(np.float64)
+        intensity = np.einsum("cl,lk->ck", grey_hist, self._intensity_table())
+        # Hue: saturation-weighted hue bins; the last bin collects (1 - saturation), grey
+        # pixels having no hue: a cell's pixel count minus its saturation sum.
+        hue_bin = cv2.LUT(hue_level.reshape(-1, self.size), self._hue_table()).reshape(gray.shape)
+        hue_idx = (self._cell_index(n, self.hue_bins) + hue_bin).ravel()
+        hue = np.bincount(hue_idx, sat_level.ravel(), cells * self.hue_bins) / 255.0
+        hue = hue.reshape(cells, self.hue_bins)
+        grey = (self.size // self.grid) ** 2 - hue.sum(axis=1, keepdims=True)
+        hue_hist = np.concatenate([hue, grey], axis=1)
 
-    def _cells(self, channel: np.ndarray) -> np.ndarray:
-        """[size, size, K] -> [grid, grid, cell*cell, K] view per cell."""
-        g, c = self.grid, self.size // self.grid
-        k = channel.shape[-1]
-        return channel.reshape(g, c, g, c, k).transpose(0, 2, 1, 3, 4).reshape(g, g, c * c, k)
-
-    def _encode_one(self, rgb: np.ndarray) -> Encoding:
-        small = cv2.resize(rgb, (self.size, self.size), interpolation=cv2.INTER_AREA)
-        gray = cv2.cvtColor(small, cv2.COLOR_RGB2GRAY).astype(np.float32)
-        gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3) / 4.0
-        gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3) / 4.0
-        magnitude = np.hypot(gx, gy)
-        angle = np.mod(np.arctan2(gy, gx), np.pi)  # unsigned: an edge is an edge both ways
-        # Soft (linear) orientation binning so a slightly rotated edge stays in its bins.
-        pos = angle / np.pi * self.orientation_bins - 0.5
-        low = np.floor(pos).astype(np.int64)
-        frac = (pos - low).astype(np.float32)
-        bins = np.arange(self.orientation_bins)
-        orient = (magnitude * (1 - frac))[..., None] * ((low % self.orientation_bins)[..., None] == bins)
-        orient += (magnitude * frac)[..., None] * (((low + 1) % self.orientation_bins)[..., None] == bins)
-        cell_orient = self._cells(orient).sum(axis=2)  # [g, g, bins]
-        cell_pixels = (self.size // self.grid) ** 2
-        flat = np.full((self.grid, self.grid, 1), self.flat_gradient * cell_pixels, np.float32)
-        structure = np.concatenate([cell_orient, flat], axis=-1)
-
-        # Soft intensity histogram (Gaussian kernel over bin centres): robust to small
-        # exposure changes, still separating a dark opening from a bright wall.
-        centres = (np.arange(self.intensity_bins) + 0.5) / self.intensity_bins * 255.0
-        width = 255.0 / self.intensity_bins
-        intensity = np.exp(-0.5 * ((gray[..., None] - centres) / (0.6 * width)) ** 2)
-        hsv = cv2.cvtColor(small, cv2.COLOR_RGB2HSV_FULL).astype(np.float32)
-        hue, sat = hsv[..., 0] / 256.0 * self.hue_bins, hsv[..., 1] / 255.0
-        hue_bin = np.floor(hue).astype(np.int64) % self.hue_bins
-        hue_hist = np.concatenate(
-            [sat[..., None] * (hue_bin[..., None] == np.arange(self.hue_bins)), (1.0 - sat)[..., None]],
-            axis=-1,
-        ).astype(np.float32)  # the last bin collects grey pixels, which have no hue
-        colour = np.concatenate(
-            [self._cells(intensity).sum(axis=2), self._cells(hue_hist).sum(axis=2)], axis=-1
-        )
-
-        def hellinger(h: np.ndarray) -> np.ndarray:
-            return np.sqrt(h / np.maximum(h.sum(axis=-1, keepdims=True), 1e-12))
+        def hellinger(hist: np.ndarray) -> np.ndarray:
+            return np.sqrt(hist / np.maximum(hist.sum(axis=-1, keepdims=True), 1e-12))
 
         ws = np.sqrt(self.structure_weight)
         wc = np.sqrt(1.0 - self.structure_weight)
         # Colour: intensity and hue halves weigh equally inside the colour part.
-        colour_vec = np.concatenate(
-            [
-                hellinger(colour[..., : self.intensity_bins]),
-                hellinger(colour[..., self.intensity_bins :]),
-            ],
-            axis=-1,
-        ) / np.sqrt(2.0)
-        desc = np.concatenate([ws * hellinger(structure), wc * colour_vec], axis=-1)
-        patches = _unit_rows(desc.reshape(self.grid * self.grid, -1))
-        pooled = _unit_rows(patches.mean(axis=0))
-        return Encoding(patches=patches, pooled=pooled, grid=(self.grid, self.grid))
+        colour = np.concatenate([hellinger(intensity), hellinger(hue_hist)], axis=-1) / np.sqrt(2.0)
+        desc = np.concatenate([ws * hellinger(structure), wc * colour], axis=-1).reshape(n, g * g, -1)
+        patches = _unit_rows(desc)  # [n, g*g, dim]
+        pooled = _unit_rows(patches.mean(axis=1))
+        return [Encoding(patches=patches[i], pooled=pooled[i], grid=(g, g)) for i in range(n)]
+
+    def goal_similarity(self, encodings: Sequence[Encoding], text: str) -> float | None:
+        return None  # a classical descriptor has no text tower; arrival then relies on OCR
+
+    def _cell_index(self, n: int, slots: int, offset: int = 0) -> np.ndarray:
+        """[n, size, size] base index of each pixel's cell, (image * g * g + cell) * slots + offset."""
+        key = (n, slots, offset)
+        cached = self._cell_cache.get(key)
+        if cached is None:
+            g, c = self.grid, self.size // self.grid
+            rows = np.arange(self.size) // c
+            one = (rows[:, None] * g + rows[None, :]).astype(np.intp)
+            cell = one[None] + (np.arange(n, dtype=np.intp) * g * g)[:, None, None]
+            cached = cell * slots + offset
+            self._cell_cache[key] = cached
+        return cached
+
+    def _intensity_table(self) -> np.ndarray:
+        if self._intensity is None:
+            # Soft intensity histogram (Gaussian kernel over bin centres): robust to small
+            # exposure changes, still separating a dark opening from a bright wall.
+            centres = (np.arange(self.intensity_bins) + 0.5) / self.intensity_bins * 255.0
+            width = 255.0 / self.intensity_bins
+            levels = np.arange(256, dtype=np.float32)[:, None]
+            self._intensity = np.exp(-0.5 * ((levels - centres) / (0.6 * width)) ** 2)
+        return self._intensity
+
+    def _hue_table(self) -> np.ndarray:
+        """Hue bin of each uint8 hue level (HSV_FULL: 256 levels a turn), as a cv2.LUT table."""
+        if self._hue is None:
+            levels = np.arange(256, dtype=np.float32)
+            hue_bin = np.floor(levels / 256.0 * self.hue_bins).astype(np.int64) % self.hue_bins
+            self._hue = hue_bin.astype(np.uint8)
+        return self._hue
+
+    def _orientation_cells(self, gray: np.ndarray, n: int) -> np.ndarray:
+        """[cells, orientation_bins + 1]: soft-binned gradient magnitude per cell, then the flat bin."""
+        bins = self.orientation_bins
+        # Sobel of integer grey levels is exact in float32; scale 1/4 is the old "/ 4.0".
+        gx = np.stack([cv2.Sobel(i, cv2.CV_32F, 1, 0, ksize=3, scale=0.25) for i in gray])
+        gy = np.stack([cv2.Sobel(i, cv2.CV_32F, 0, 1, ksize=3, scale=0.25) for i in gray])
+        magnitude = np.stack([cv2.magnitude(x, y) for x, y in zip(gx, gy, strict=True)])
+        # Unsigned angle (an edge is an edge both ways): np.mod(atan2, pi) without np.mod's
+        # slow float path; same values: pi itself maps to 0, negatives gain pi.
+        angle = np.arctan2(gy, gx)
+        pi = np.float32(np.pi)
+        angle[angle >= pi] = 0.0
+        angle += (angle < 0) * pi
+        # Soft (linear) orientation binning so a slightly rotated edge stays in its bins.
+        pos = angle / pi * bins - 0.5  # in [-0.5, bins - 0.5)
+        low_f = np.floor(pos)
+        frac = pos - low_f
+        # Slots -1 .. bins per cell (no modulo per pixel); the two wrap-around slots fold back.
+        idx = (self._cell_index(n, bins + 2, 1) + low_f.astype(np.intp)).ravel()
+        cells = n * self.grid * self.grid
+        size = cells * (bins + 2)
+        hist = np.bincount(idx, (magnitude * (1 - frac)).ravel(), size)
+        hist += np.bincount(idx + 1, (magnitude * frac).ravel(), size)
+        hist = hist.reshape(cells, bins + 2)
+        orient = hist[:, 1 : bins + 1].copy()
+        orient[:, bins - 1] += hist[:, 0]
+        orient[:, 0] += hist[:, bins + 1]
+        # A cell whose mean gradient magnitude is below flat_gradient counts as flat: the
+        # flat bin holds that much mass, so sensor noise on a bare wall is no "edge".
+        flat = np.full((cells, 1), self.flat_gradient * (self.size // self.grid) ** 2)
+        return np.concatenate([orient, flat], axis=1)
 
 
 # --------------------------------------------------------------------------- SigLIP

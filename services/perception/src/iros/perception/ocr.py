@@ -9,6 +9,11 @@
 
 Readers return :class:`TextDetection` per image with boxes as image fractions; the
 pipeline turns them into OcrText with camera, side and region.
+
+Reading inside text regions (``perception.ocr_regions: segmentation``): text the robot
+reads sits on signboards, door plates and posters, which segmentation labels anyway, so
+:func:`text_regions` turns those pixels into a few padded boxes and :func:`read_in_regions`
+reads only the crops, mapping the boxes back to full-image fractions.
 """
 
 from __future__ import annotations
@@ -22,8 +27,15 @@ from typing import Any, Protocol
 import cv2
 import numpy as np
 
+from iros.shared import ade20k
 from iros.shared.config.base import ModelRef
 from iros.shared.models import ModelNotFound, resolve_model_dir, torch_device
+
+# ADE20K classes that carry the text the robot reads: "signboard, sign" (door plates,
+# direction signs) and "poster".
+TEXT_CLASSES: tuple[int, ...] = (ade20k.SIGNBOARD, ade20k.POSTER)
+
+Region = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, end exclusive
 
 
 @dataclass(frozen=True)
@@ -50,6 +62,146 @@ def _clean(text: str) -> str:
     return " ".join(text.split())[:256]
 
 
+def text_regions(
+    mask: np.ndarray,
+    classes: Sequence[int] = TEXT_CLASSES,
+    *,
+    margin: float = 0.25,
+    margin_px: int = 6,
+    min_area: int = 40,
+) -> list[Region]:
+    """Padded pixel boxes around the connected blobs of ``classes`` in an HxW label mask.
+
+    Each blob's box grows by ``margin`` of its size plus ``margin_px`` on every side (a
+    plate's text may reach its edge, segmentation borders are soft); blobs under
+    ``min_area`` pixels are too small to hold legible text. Overlapping boxes merge, so
+    one plate split into two blobs is read once.
+    """
+    h, w = mask.shape[:2]
+    hit = np.isin(mask, np.asarray(classes, dtype=mask.dtype)).astype(np.uint8)
+    if not hit.any():
+        return []
+    count, _, stats, _ = cv2.connectedComponentsWithStats(hit, connectivity=8)
+    boxes: list[Region] = []
+    for x, y, bw, bh, area in stats[1:count].tolist():
+        if area < min_area:
+            continue
+        px, py = int(bw * margin) + margin_px, int(bh * margin) + margin_px
+        boxes.append((max(0, x - px), max(0, y - py), min(w, x + bw + px), min(h, y + bh + py)))
+    return merge_regions(boxes)
+
+
+def merge_regions(boxes: Sequence[Region]) -> list[Region]:
+    """Union of overlapping boxes until none overlap (order: top to bottom, left to right)."""
+    out = list(boxes)
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(out)):
+            for j in range(i + 1, len(out)):
+                a, b = out[i], out[j]
+                if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                    out[i] = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                    del out[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return sorted(out, key=lambda r: (r[1], r[0]))
+
+
+def to_image_box(
+    box: tuple[float, float, float, float], region: Region, width: int, height: int
+) -> tuple[float, float, float, float]:
+    """A box in fractions of a crop ``region`` -> fractions of the full ``width`` x ``height`` image."""
+    x0, y0, x1, y1 = region
+    cw, ch = x1 - x0, y1 - y0
+    return _clip_box(
+        (x0 + box[0] * cw) / width,
+        (y0 + box[1] * ch) / height,
+        (x0 + box[2] * cw) / width,
+        (y0 + box[3] * ch) / height,
+    )
+
+
+def pack_crops(
+    crops: Sequence[np.ndarray], *, width: int = 640, gap: int = 16, fill: int = 255
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Shelf-pack HxWx3 crops into one canvas (``width`` wide or the widest crop), ``gap``
+    pixels of ``fill`` apart so text of two crops never reads as one line; returns the
+    canvas and each crop's top-left (x, y) in it."""
+    width = max([width] + [c.shape[1] + 2 * gap for c in crops])
+    placements: list[tuple[int, int]] = [(0, 0)] * len(crops)
+    x, y, row = gap, gap, 0
+    for i in sorted(range(len(crops)), key=lambda k: -crops[k].shape[0]):
+        h, w = crops[i].shape[:2]
+        if x + w + gap > width:  # next shelf
+            x, y, row = gap, y + row + gap, 0
+        placements[i] = (x, y)
+        x, row = x + w + gap, max(row, h)
+    canvas = np.full((y + row + gap, width, 3), fill, np.uint8)
+    for crop, (px, py) in zip(crops, placements, strict=True):
+        canvas[py : py + crop.shape[0], px : px + crop.shape[1]] = crop
+    return canvas, placements
+
+
+def unpack_detections(
+    detections: Sequence[TextDetection],
+    canvas_size: tuple[int, int],
+    crops: Sequence[tuple[int, int]],
+    placements: Sequence[tuple[int, int]],
+) -> list[list[TextDetection]]:
+    """Detections on a :func:`pack_crops` canvas (``canvas_size`` = height, width) -> per crop
+    (``crops``: each crop's height, width), boxes as fractions of the crop; a detection
+    belongs to the crop holding its centre (none: it lies in a gap and is dropped)."""
+    ch, cw = canvas_size
+    out: list[list[TextDetection]] = [[] for _ in crops]
+    for d in detections:
+        x0, y0, x1, y1 = d.box[0] * cw, d.box[1] * ch, d.box[2] * cw, d.box[3] * ch
+        cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+        for k, ((h, w), (px, py)) in enumerate(zip(crops, placements, strict=True)):
+            if px <= cx < px + w and py <= cy < py + h:
+                box = _clip_box((x0 - px) / w, (y0 - py) / h, (x1 - px) / w, (y1 - py) / h)
+                out[k].append(TextDetection(d.text, box, d.confidence))
+                break
+    return out
+
+
+def read_in_regions(
+    reader: OcrReader, images: Sequence[np.ndarray], regions: Sequence[Sequence[Region]]
+) -> list[list[TextDetection]]:
+    """Read only inside ``regions[i]`` of ``images[i]``; boxes come back as full-image fractions.
+
+    Readers with a ``read_crops`` method (rapidocr: each crop scaled as its frame would be)
+    read the crops one by one; any other reader (docTR, which resizes every page to its
+    detector's input) reads one canvas packing all crops at their pixel size.
+    """
+    crops: list[np.ndarray] = []
+    owners: list[tuple[int, Region]] = []
+    for i, (image, boxes) in enumerate(zip(images, regions, strict=True)):
+        for box in boxes:
+            x0, y0, x1, y1 = box
+            if x1 - x0 >= 2 and y1 - y0 >= 2:
+                crops.append(np.ascontiguousarray(image[y0:y1, x0:x1]))
+                owners.append((i, box))
+    out: list[list[TextDetection]] = [[] for _ in images]
+    if not crops:
+        return out
+    read_crops = getattr(reader, "read_crops", None)
+    if callable(read_crops):
+        found = read_crops(crops, [images[i].shape[:2] for i, _ in owners])
+    else:
+        width = max(im.shape[1] for im in images)
+        canvas, placements = pack_crops(crops, width=width)
+        (on_canvas,) = reader.read([canvas])
+        sizes = [(c.shape[0], c.shape[1]) for c in crops]
+        found = unpack_detections(on_canvas, canvas.shape[:2], sizes, placements)
+    for (i, box), detections in zip(owners, found, strict=True):
+        h, w = images[i].shape[:2]
+        out[i] += [TextDetection(d.text, to_image_box(d.box, box, w, h), d.confidence) for d in detections]
+    return out
+
+
 class RapidOcrReader:
     name = "rapidocr"
 
@@ -58,13 +210,34 @@ class RapidOcrReader:
 
         self.engine = RapidOCR()
         self.min_confidence = min_confidence
+        self._crop_engine: Any = None
 
     def read(self, images: Sequence[np.ndarray]) -> list[list[TextDetection]]:
         return [self._read_one(image) for image in images]  # RapidOCR takes one image a call
 
-    def _read_one(self, rgb: np.ndarray) -> list[TextDetection]:
+    def read_crops(
+        self, crops: Sequence[np.ndarray], sources: Sequence[tuple[int, int]]
+    ) -> list[list[TextDetection]]:
+        """:meth:`read` for crops of ``sources`` (their images' height, width): each crop is
+        scaled as the whole frame would be (the detector brings a frame's short side to 736
+        px), so text has the size the detector sees on full frames, and detected as it is
+        (the default engine would scale the crop itself up to a 736-pixel short side)."""
+        if self._crop_engine is None:
+            from rapidocr_onnxruntime import RapidOCR
+
+            self._crop_engine = RapidOCR(det_limit_type="max", det_limit_side_len=2000)
+        det = self.engine.text_det
+        out: list[list[TextDetection]] = []
+        for crop, (h, w) in zip(crops, sources, strict=True):
+            scale = det.limit_side_len / min(h, w) if det.limit_type == "min" else 1.0
+            if scale > 1.0:
+                crop = cv2.resize(crop, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR)
+            out.append(self._read_one(crop, self._crop_engine))
+        return out
+
+    def _read_one(self, rgb: np.ndarray, engine: Any = None) -> list[TextDetection]:
         h, w = rgb.shape[:2]
-        result, _ = self.engine(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        result, _ = (engine or self.engine)(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
         out: list[TextDetection] = []
         for points, text, score in result or []:
             text = _clean(str(text))

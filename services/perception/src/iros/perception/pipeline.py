@@ -24,7 +24,7 @@ import numpy as np
 from iros.perception.describe import describe
 from iros.perception.encoders import Encoding, ImageEncoder
 from iros.perception.kfc import compare
-from iros.perception.ocr import OcrReader, TextDetection
+from iros.perception.ocr import OcrReader, TextDetection, read_in_regions, text_regions
 from iros.perception.segmentation import Segmenter
 from iros.perception.vanishing import VanishingPoint, VpSettings, rig_consistent, vanishing_point
 from iros.perception.zones import ZoneSettings, locate, spatial_facts
@@ -207,6 +207,10 @@ class Perception:
     def _segment_and_zone(
         self, usable: _Usable
     ) -> tuple[list[SpatialFact], dict[CameraName, VanishingPoint], list[str], list[str], float, float]:
+        masks, notes, problems, seg_ms = self._segment(usable)
+        return self._zone(usable, masks, notes, problems, seg_ms)
+
+    def _segment(self, usable: _Usable) -> tuple[list[np.ndarray | None], list[str], list[str], float]:
         notes: list[str] = []
         problems: list[str] = []
         try:
@@ -223,6 +227,16 @@ class Perception:
             masks, seg_ms = [None] * len(usable.images), 0.0
             notes.append(f"segmentation failed ({type(exc).__name__}: {exc})")
             problems.append("segmentation_error")
+        return masks, notes, problems, seg_ms
+
+    def _zone(
+        self,
+        usable: _Usable,
+        masks: list[np.ndarray | None],
+        notes: list[str],
+        problems: list[str],
+        seg_ms: float,
+    ) -> tuple[list[SpatialFact], dict[CameraName, VanishingPoint], list[str], list[str], float, float]:
         t = self.clock()
         facts: list[SpatialFact] = []
         vps: dict[CameraName, VanishingPoint] = {}
@@ -257,6 +271,40 @@ class Perception:
         except Exception as exc:  # as above: degrade to no text, say so
             return [[] for _ in usable.images], [f"ocr failed ({type(exc).__name__}: {exc})"], 0.0
 
+    def _read_text_in_regions(
+        self, usable: _Usable, masks: list[np.ndarray | None]
+    ) -> tuple[list[list[TextDetection]], list[str], float]:
+        """OCR inside the masks' signboard/poster regions; a camera without a mask is read whole."""
+        try:
+            t = self.clock()
+            regions = [text_regions(m) if m is not None else [] for m in masks]
+            found = read_in_regions(self.ocr, usable.images, regions)
+            whole = [i for i, m in enumerate(masks) if m is None]
+            if whole:
+                read = self.ocr.read([usable.images[i] for i in whole])
+                for i, detections in zip(whole, read, strict=True):
+                    found[i] = detections
+            return found, [], (self.clock() - t) * 1000.0
+        except Exception as exc:  # as in _read_text
+            return [[] for _ in usable.images], [f"ocr failed ({type(exc).__name__}: {exc})"], 0.0
+
+    def _segment_then_read(
+        self, usable: _Usable
+    ) -> tuple[
+        tuple[list[SpatialFact], dict[CameraName, VanishingPoint], list[str], list[str], float, float],
+        tuple[list[list[TextDetection]], list[str], float],
+    ]:
+        """ocr_regions = segmentation: OCR needs the masks, so it follows segmentation and runs
+        beside the (cheap) vanishing points and zones instead of beside segmentation."""
+        masks, notes, problems, seg_ms = self._segment(usable)
+        zoned, read = self._run(
+            [
+                lambda: self._zone(usable, masks, notes, problems, seg_ms),
+                lambda: self._read_text_in_regions(usable, masks),
+            ]
+        )
+        return zoned, read
+
     def _describe_key_frame(
         self,
         frames: FrameSet,
@@ -266,9 +314,11 @@ class Perception:
         latency: dict[str, float],
         started: float,
     ) -> SceneDescription:
-        (facts, vps, seg_notes, seg_problems, seg_ms, zone_ms), (found, ocr_notes, ocr_ms) = self._run(
-            [lambda: self._segment_and_zone(usable), lambda: self._read_text(usable)]
-        )
+        if self.settings.ocr_regions == "segmentation":
+            zoned, read = self._segment_then_read(usable)
+        else:
+            zoned, read = self._run([lambda: self._segment_and_zone(usable), lambda: self._read_text(usable)])
+        (facts, vps, seg_notes, seg_problems, seg_ms, zone_ms), (found, ocr_notes, ocr_ms) = zoned, read
         usable.problems += seg_problems + (["ocr_error"] if ocr_notes else [])
         latency.update(segmentation=seg_ms, vp_zones=zone_ms, ocr=ocr_ms)
         t = self.clock()

@@ -3,8 +3,9 @@
 Two prompts (paper §4.2): the Condition-to-Action table prompt (start images + goal, strict
 JSON out) and the Additional Thinking prompt (goal, table, current images and — when
 augmentation is on — System One's spatial and textual sentences, ending in ``ACTION: …``).
-The thinking prompt is split into a static prefix (system prompt, goal, table) whose KV
-cache is reused across a trip's thinks, and a per-think suffix (images, sentences).
+The thinking prompt is split into a static prefix (system prompt, goal, table, the views
+heading) whose KV cache is reused across a trip's thinks, and a per-think suffix (images,
+sentences).
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def table_prompt(
 class ThinkPrompt:
     """The thinking prompt, split where the per-think part starts."""
 
-    prefix: str  # system prompt + goal + table: the same across a trip's thinks
+    prefix: str  # system prompt + goal + table + views heading: the same across a trip's thinks
     suffix: str  # images and System One's sentences
     n_images: int
 
@@ -134,9 +135,10 @@ def think_prompt(
     budget: int = 150,
 ) -> ThinkPrompt:
     static = think_static_text(goal, table, turn_degrees, budget)
+    views = views_heading(cameras)
     parts: list[dict[str, Any]] = [{"type": "text", "text": static}]
     if cameras:
-        parts.append({"type": "text", "text": "Current views (" + ", ".join(cameras) + "):"})
+        parts.append({"type": "text", "text": views})
         parts += [{"type": "image"} for _ in cameras]
     parts.append({"type": "text", "text": think_dynamic_text(sentences, augment)})
     rendered = render(processor, _messages(system_prompt(turn_degrees), parts))
@@ -144,4 +146,13 @@ def think_prompt(
     if at < 0:
         raise ValueError("the chat template rewrote the prompt text; cannot split off the static prefix")
     cut = at + len(static)
+    # The views heading is as static as the goal (it names the configured cameras), so it
+    # joins the reusable prefix when the template renders it right after the static text
+    # (Gemma3's does): ~10 fewer tokens to prefill per think, the same text for the model.
+    if views and rendered.startswith(views, cut):
+        cut += len(views)
     return ThinkPrompt(prefix=rendered[:cut], suffix=rendered[cut:], n_images=len(cameras))
+
+
+def views_heading(cameras: Sequence[str]) -> str:
+    return "Current views (" + ", ".join(cameras) + "):" if cameras else ""

@@ -50,6 +50,13 @@ class PerceptionSettings(Settings):
     segmentation_model: ModelRef = ModelRef(repo_id="nvidia/segformer-b0-finetuned-ade-512-512")
     ocr: Literal["rapidocr", "doctr", "none"] = "rapidocr"
     ocr_min_confidence: Fraction = 0.5
+    ocr_regions: Literal["full", "segmentation"] = Field(
+        default="full",
+        description="where OCR reads on a key frame: 'full' = every camera image whole; "
+        "'segmentation' = only padded boxes around the signboard/poster pixels of the segmentation "
+        "mask (door plates, signs), after segmentation instead of beside it (cameras without a "
+        "mask are read whole). Several times less OCR work; text outside such regions is not read",
+    )
     ocr_model: ModelRef = Field(
         default=ModelRef(path=Path("models/doctr")),
         description="docTR weights: a directory with <det_arch>.pt and <reco_arch>.pt state dicts "
