@@ -53,6 +53,7 @@ from iros.shared.messages import (
 )
 
 HOLD = Action(kind=ActionKind.HOLD)
+TURN_NAMES = ("CW", "CCW", "TurnBack")  # str(Action) starts so for the executor's atomic turns
 CameraViews = dict[CameraName, View]
 
 
@@ -120,8 +121,9 @@ class _VlmOnlyTrip:
     One matching, no arrival check); one request in flight and the newest scene waiting, as
     the Trip does, with the same Hold-while-thinking turnover decision."""
 
-    def __init__(self, goal: Goal) -> None:
+    def __init__(self, goal: Goal, drop_held: bool = True) -> None:
         self.goal = goal
+        self.drop_held = drop_held
         self.inflight: str | None = None
         self.pending: ThinkRequest | None = None
         self.count = 0
@@ -157,6 +159,16 @@ class _VlmOnlyTrip:
         if decision is not None and decision.seq > self.last_final_seq:
             self.last_final_seq = decision.seq
             effects.append(PublishDecision(decision))
+            if self.pending is not None and self.drop_held:
+                # As the Trip (matcher.drop_held_turnovers): a scene seen while the robot held
+                # for this reply is the same place, answered by it.
+                held, self.pending = self.pending, None
+                self.last_final_seq = held.scene.seq
+                effects.append(
+                    PublishDecision(
+                        decision.model_copy(update={"seq": held.scene.seq, "stamp": held.scene.stamp})
+                    )
+                )
         if self.pending is not None:
             request, self.pending = self.pending, None
             self.inflight = request.request_id
@@ -281,7 +293,7 @@ def run_episode(
         trip = Trip(config.matcher, cores.embedder)
         handle(0.0, trip.on_goal(goal, 0.0), 0.0)
     else:
-        vlm_trip = _VlmOnlyTrip(goal)
+        vlm_trip = _VlmOnlyTrip(goal, config.matcher.hold_on_turnover and config.matcher.drop_held_turnovers)
 
     dt = 1.0 / config.executor.control_hz
     camera_period = 1.0 / settings.camera_hz
@@ -399,6 +411,8 @@ def run_episode(
         step = executor.step(now)
         if trip is not None:
             trip.on_executor_state(step.status)  # what the matcher hears on executor/state
+        if in_force is not None and in_force[0].startswith(TURN_NAMES) and step.status.state == "Forward":
+            in_force = ("Forward", in_force[1])  # the turn is done and walks on (executor.after_turn)
         if step.command.is_stop() and reasoner_free_at > now:
             system_two_wait += dt  # standing still while System Two thinks
         world.apply(step.command)
