@@ -14,8 +14,10 @@ REPO = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
-@pytest.mark.timeout(900)
-def test_demo_arrives_at_room_303_on_the_tiny_preset(tmp_path: Path) -> None:
+@pytest.mark.timeout(1200)
+def test_demo_arrives_at_room_306_through_the_junction(tmp_path: Path) -> None:
+    """306 is in the left branch: the junction is a turnover System Two answers, and the turn
+    into the branch is the executor's (on the 303 route System One alone decides)."""
     run = tmp_path / "run"
     proc = subprocess.run(
         [
@@ -28,15 +30,15 @@ def test_demo_arrives_at_room_303_on_the_tiny_preset(tmp_path: Path) -> None:
             "--preset",
             "tiny",
             "--goal",
-            "303",
+            "306",
             "--time-limit",
-            "300",
+            "600",
             "--out",
             str(run),
         ],
         capture_output=True,
         text=True,
-        timeout=840,
+        timeout=1100,
     )
     tail = (
         proc.stdout[-3000:] + (run / "services.log").read_text()[-4000:]
