@@ -139,5 +139,16 @@ def test_a_vanishing_point_carries_over_a_rigid_rig() -> None:
     assert r is not None and r.x == pytest.approx(160.0 - 160.0 * math.tan(math.radians(40.0)))
     assert rig_vanishing_point(ahead, cam, 0.0, cam, 120.0) is None  # behind that camera
     # only a line-based front VP is carried over; otherwise each camera keeps its own
+    from iros.shared.images import camera_image
+
+    black = np.zeros((240, 320, 3), np.uint8)
+    rig = {
+        "front": camera_image("front", black),
+        "left": camera_image("left", black, yaw_deg=60.0),
+    }
     own = {"front": VanishingPoint(100.0, 120.0, "floor"), "left": VanishingPoint(5.0, 5.0, "lines")}
-    assert rig_consistent(own, {}) == own
+    assert rig_consistent(own, rig) == own
+    lined = {**own, "front": VanishingPoint(160.0, 120.0, "lines")}
+    carried = rig_consistent(lined, rig)
+    assert carried["front"] == lined["front"] and carried["left"].source == "rig"
+    assert carried["left"].x == pytest.approx(160.0 + 160.0 * math.tan(math.radians(60.0)))

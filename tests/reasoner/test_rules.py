@@ -165,3 +165,25 @@ def test_a_range_written_high_to_low_is_a_misread_not_a_sign() -> None:
     goal = Goal(id="g", text="go to room 306")
     misread = t_junction(None).model_copy(update={"texts": [ocr("381-303 ->", camera="right")]})
     assert rules.decide(goal, misread).reason.startswith("no sign for the goal")
+
+
+def test_a_signed_turn_waits_until_the_opening_is_beside_the_robot() -> None:
+    # the left branch is open to the side camera, but the front camera still sees its floor
+    # ahead on the left: drive up to it (keep the turn pending), then turn once it is beside
+    sign = ocr("A301-A310 <-", camera="right")
+    side_branch = [  # the corridor goes on; the left camera looks down a branch
+        floor("front", "front", "distant", 0.3),
+        floor("front", "front", "immediate", 1.0),
+        floor("left", "front", "distant", 0.35),
+    ]
+    beside = scene(side_branch, [sign])
+    ahead = beside.model_copy(update={"spatial": [*beside.spatial, floor("front", "left", "immediate", 0.1)]})
+    approaching = rules.decide(GOAL, ahead)
+    assert approaching.action == Action.parse("Forward") and approaching.pending == "left"
+    assert "still ahead" in approaching.reason
+    assert rules.decide(GOAL, beside).action == Action.parse("CCW(90)")
+    remembered = rules.decide(GOAL, ahead.model_copy(update={"texts": []}), pending="left")
+    assert remembered.action == Action.parse("Forward") and remembered.pending == "left"
+    assert rules.decide(GOAL, beside.model_copy(update={"texts": []}), pending="left").action == Action.parse(
+        "CCW(90)"
+    )

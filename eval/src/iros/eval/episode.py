@@ -37,7 +37,16 @@ from iros.eval.settings import EvalSettings, LatencyModel, Variant
 from iros.executor.controller import FrontObservation
 from iros.executor.core import ExecutorCore, pinhole
 from iros.matcher.embedding import TextEmbedder
-from iros.matcher.trip import Effect, PublishDecision, Rejected, RequestTable, SendThink, Trip
+from iros.matcher.trip import (
+    TURN_STATES,
+    Effect,
+    PublishDecision,
+    Rejected,
+    RequestTable,
+    SendThink,
+    Trip,
+    answer_for_held,
+)
 from iros.perception.pipeline import Perception, Result
 from iros.reasoner.backends import Backend, RuleBackend
 from iros.shared.config import Config
@@ -53,7 +62,6 @@ from iros.shared.messages import (
 )
 
 HOLD = Action(kind=ActionKind.HOLD)
-TURN_NAMES = ("CW", "CCW", "TurnBack")  # str(Action) starts so for the executor's atomic turns
 CameraViews = dict[CameraName, View]
 
 
@@ -164,11 +172,7 @@ class _VlmOnlyTrip:
                 # for this reply is the same place, answered by it.
                 held, self.pending = self.pending, None
                 self.last_final_seq = held.scene.seq
-                effects.append(
-                    PublishDecision(
-                        decision.model_copy(update={"seq": held.scene.seq, "stamp": held.scene.stamp})
-                    )
-                )
+                effects.append(PublishDecision(answer_for_held(decision, held.scene)))
         if self.pending is not None:
             request, self.pending = self.pending, None
             self.inflight = request.request_id
@@ -322,11 +326,7 @@ def run_episode(
         pose = world.pose
         assert pose is not None
         t0 = wall_clock()
-        interval = perception.settings.kfc_max_interval_s
-        refresh_due = (
-            interval > 0 and perception.key_stamp is not None and now - perception.key_stamp >= interval
-        )
-        if shown is last_nonkey_views and not refresh_due:
+        if shown is last_nonkey_views and not perception.refresh_due(now):
             result = Result(gate=None)  # same image, same non-key verdict: skip the work
             frames = None
         else:
@@ -411,7 +411,11 @@ def run_episode(
         step = executor.step(now)
         if trip is not None:
             trip.on_executor_state(step.status)  # what the matcher hears on executor/state
-        if in_force is not None and in_force[0].startswith(TURN_NAMES) and step.status.state == "Forward":
+        if (
+            in_force is not None
+            and in_force[0].startswith(tuple(TURN_STATES))
+            and step.status.state == "Forward"
+        ):
             in_force = ("Forward", in_force[1])  # the turn is done and walks on (executor.after_turn)
         if step.command.is_stop() and reasoner_free_at > now:
             system_two_wait += dt  # standing still while System Two thinks

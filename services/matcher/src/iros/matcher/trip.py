@@ -90,6 +90,13 @@ class _Turnover:
     match: MatchResult | None
 
 
+def answer_for_held(answer: Decision, scene: SceneDescription) -> Decision:
+    """System Two's ``answer`` again, for a scene seen while the robot held for it (the same
+    place): under that scene's seq, so the executor, waiting on its newest turnover, takes it."""
+    reason = f"seen while holding for scene {answer.seq}: {answer.reason}"[:2048]
+    return answer.model_copy(update={"seq": scene.seq, "stamp": scene.stamp, "reason": reason})
+
+
 def _short(prefix: str, number: int, goal_id: str) -> str:
     return f"{prefix}{number}-{goal_id}"[:64]
 
@@ -306,15 +313,7 @@ class Trip:
                 # Captured while the robot stood still for this very reply: the same place, now
                 # answered. The answer goes out again under its seq (the executor waits on the
                 # newest turnover); asking again would stop the robot for another System Two latency.
-                effects += self._final(
-                    answer.model_copy(
-                        update={
-                            "seq": pending.scene.seq,
-                            "stamp": pending.scene.stamp,
-                            "reason": f"seen while holding for scene {answer.seq}: {answer.reason}"[:2048],
-                        }
-                    )
-                )
+                effects += self._final(answer_for_held(answer, pending.scene))
             elif pending.scene.seq > self._last_final_seq:
                 self._inflight = pending
                 effects.append(SendThink(pending.request))

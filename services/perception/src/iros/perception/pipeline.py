@@ -97,6 +97,11 @@ class Perception:
     def close(self) -> None:
         self._pool.shutdown(wait=True)
 
+    def refresh_due(self, stamp: float) -> bool:
+        """Whether a frame set stamped ``stamp`` is key by age alone (kfc_max_interval_s)."""
+        interval = self.settings.kfc_max_interval_s
+        return interval > 0 and self.key_stamp is not None and stamp - self.key_stamp >= interval
+
     def reset(self) -> None:
         """Forget the last key frame: the next usable frame set is key (a new trip starts)."""
         self.key_frame = None
@@ -169,8 +174,7 @@ class Perception:
             shift_tolerance=self.settings.kfc_shift_tolerance,
         )
         latency["kfc"] = (self.clock() - t1) * 1000.0
-        interval = self.settings.kfc_max_interval_s
-        refresh = interval > 0 and self.key_stamp is not None and frames.stamp - self.key_stamp >= interval
+        refresh = self.refresh_due(frames.stamp)
         is_key = kfc.is_key or refresh
         gate = GateScore(
             seq=frames.seq,
