@@ -5,8 +5,10 @@ three JPEGs, encode them (one batch) and Key Frame Compare against the last key 
 is timed inside the real core, ``Perception.process``, from the call to the moment the gate
 is handed out (``on_gate``: before any key-frame stage), on simulator frame sets of the tiny
 building driven along a corridor, with the offline encoder (``patch_descriptor``) at the
-configured (320x240) and the robot's (640x480) resolution. Also the breakdown: JPEG decode,
-encoder, compare.
+configured (320x240) and the robot's (640x480) resolution. Also the breakdown (JPEG decode at
+the gate's scale, encoder, compare) and, on the same frames, the gate as it was before this
+optimisation (full-size decode, 224-pixel descriptor, one camera pair compared at a time) as
+the before/after ratio.
 
     .venv/bin/python benchmarks/bench_kfc.py [--frames 60] [--json out.json]
 """
@@ -46,10 +48,10 @@ def corridor_frames(n: int, width: int, height: int) -> list[FrameSet]:
 
 def measure(frames: list[FrameSet], reps: int) -> dict[str, object]:
     from iros.perception.encoders import PatchDescriptorEncoder
-    from iros.perception.kfc import compare
+    from iros.perception.kfc import compare, patch_similarity
     from iros.perception.loading import build_perception
     from iros.shared.config import load_config
-    from iros.shared.images import decode_jpeg
+    from iros.shared.images import decode_jpeg, largest_scale
 
     settings = load_config(env={}).perception.model_copy(
         update={"encoder": "patch_descriptor", "segmentation": "sim_labels", "ocr": "none",
@@ -71,11 +73,15 @@ def measure(frames: list[FrameSet], reps: int) -> dict[str, object]:
                 if at:
                     gate_s.append(at[0] - started)
                 keys += bool(result.gate is not None and result.gate.is_key)
-        decode_s, encode_s, compare_s = [], [], []
-        last = None
+        decode_s, encode_s, compare_s, before_s = [], [], [], []
+        before_encoder = PatchDescriptorEncoder(size=224, grid=settings.descriptor_grid)
+        last = last_before = None
         for frame in frames:
             t = time.perf_counter()
-            images = [decode_jpeg(c.data) for c in frame.cameras]
+            images = [
+                decode_jpeg(c.data, largest_scale(c.width, c.height, perception.encoder.input_side))
+                for c in frame.cameras
+            ]
             decode_s.append(time.perf_counter() - t)
             t = time.perf_counter()
             encodings = perception.encoder.encode(images)
@@ -86,6 +92,15 @@ def measure(frames: list[FrameSet], reps: int) -> dict[str, object]:
                 compare(current, last, threshold=settings.kfc_threshold, method=settings.kfc_method)
                 compare_s.append(time.perf_counter() - t)
             last = current
+            # Before: every camera decoded in full, the 224-pixel descriptor, pairs one by one.
+            t = time.perf_counter()
+            full = [decode_jpeg(c.data) for c in frame.cameras]
+            before = {c.camera: e for c, e in zip(frame.cameras, before_encoder.encode(full), strict=True)}
+            if last_before is not None:
+                for name, enc in before.items():
+                    patch_similarity(enc, last_before[name])
+            before_s.append(time.perf_counter() - t)
+            last_before = before
     finally:
         perception.close()
     gate = summary_ms(gate_s)
@@ -94,8 +109,13 @@ def measure(frames: list[FrameSet], reps: int) -> dict[str, object]:
         "jpeg_decode": summary_ms(decode_s),
         "encoder": summary_ms(encode_s),
         "compare": summary_ms(compare_s),
+        "before": summary_ms(before_s[1:]),
+        "decode_scale": largest_scale(
+            frames[0].cameras[0].width, frames[0].cameras[0].height, settings.descriptor_size
+        ),
         "key_frames": keys,
         "fraction_of_period_median": gate["median_ms"] / PERIOD_MS,
+        "before_over_gate": summary_ms(before_s[1:])["median_ms"] / gate["median_ms"],
         "fraction_of_period_p95": gate["p95_ms"] / PERIOD_MS,
     }
 
@@ -115,6 +135,7 @@ def main() -> int:
         rows.append(
             [
                 f"{width}x{height}",
+                f"1/{res['decode_scale']}",
                 res["jpeg_decode"]["median_ms"],  # type: ignore[index]
                 res["encoder"]["median_ms"],  # type: ignore[index]
                 res["compare"]["median_ms"],  # type: ignore[index]
@@ -122,13 +143,15 @@ def main() -> int:
                 gate["p95_ms"],  # type: ignore[index]
                 f"{res['fraction_of_period_median']:.1%}",
                 f"{res['fraction_of_period_p95']:.1%}",
+                res["before"]["median_ms"],  # type: ignore[index]
+                f"{res['before_over_gate']:.2f}x",
             ]
         )
     print(f"## KFC gate (offline patch_descriptor encoder, 3 cameras) — {machine()}\n")
     print(
         markdown_table(
-            ["resolution", "JPEG decode ms", "encoder ms", "compare ms", "gate p50 ms", "gate p95 ms",
-             f"p50 / {PERIOD_MS:.1f} ms", "p95 / period"],
+            ["resolution", "decode scale", "JPEG decode ms", "encoder ms", "compare ms", "gate p50 ms",
+             "gate p95 ms", f"p50 / {PERIOD_MS:.1f} ms", "p95 / period", "before ms", "before / now"],
             rows,
         )
     )  # fmt: skip

@@ -1,8 +1,10 @@
 """The vectorised PatchDescriptorEncoder gives the same descriptor as the per-pixel original.
 
-``_reference_encode`` is the implementation it replaced, kept verbatim (one image at a time,
-one-hot [size, size, K] temporaries); the fast one builds the same cell histograms with
-bincounts and lookup tables, so the two differ by float summation order only.
+``_reference_encode`` is the implementation it replaced (one image at a time, one-hot
+[size, size, K] temporaries: the descriptor's definition, pixel by pixel; its resize and
+64-level grey quantisation are the encoder's ``shrink`` and ``intensity_weights``); the fast
+one builds the same cell histograms with bincounts and lookup tables, so the two differ by
+float summation order only.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import cv2
 import numpy as np
 import pytest
 
-from iros.perception.encoders import Encoding, PatchDescriptorEncoder, _unit_rows
+from iros.perception.encoders import Encoding, PatchDescriptorEncoder, _unit_rows, intensity_weights, shrink
 from iros.perception.ocr import NoOcr
 from iros.perception.pipeline import Perception
 from iros.perception.segmentation import SimLabelSegmenter
@@ -32,8 +34,9 @@ def _cells(enc: PatchDescriptorEncoder, channel: np.ndarray) -> np.ndarray:
 
 def _reference_encode(enc: PatchDescriptorEncoder, rgb: np.ndarray) -> Encoding:
     """The original per-image implementation, unchanged."""
-    small = cv2.resize(rgb, (enc.size, enc.size), interpolation=cv2.INTER_AREA)
-    gray = cv2.cvtColor(small, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    small = shrink(rgb, enc.size)
+    grey_u8 = cv2.cvtColor(small, cv2.COLOR_RGB2GRAY)
+    gray = grey_u8.astype(np.float32)
     gx = cv2.Sobel(gray, cv2.CV_32F, 1, 0, ksize=3) / 4.0
     gy = cv2.Sobel(gray, cv2.CV_32F, 0, 1, ksize=3) / 4.0
     magnitude = np.hypot(gx, gy)
@@ -48,9 +51,7 @@ def _reference_encode(enc: PatchDescriptorEncoder, rgb: np.ndarray) -> Encoding:
     cell_pixels = (enc.size // enc.grid) ** 2
     flat = np.full((enc.grid, enc.grid, 1), enc.flat_gradient * cell_pixels, np.float32)
     structure = np.concatenate([cell_orient, flat], axis=-1)
-    centres = (np.arange(enc.intensity_bins) + 0.5) / enc.intensity_bins * 255.0
-    width = 255.0 / enc.intensity_bins
-    intensity = np.exp(-0.5 * ((gray[..., None] - centres) / (0.6 * width)) ** 2)
+    intensity = intensity_weights(grey_u8 >> 2, enc.intensity_bins)  # per pixel, 64 grey levels
     hsv = cv2.cvtColor(small, cv2.COLOR_RGB2HSV_FULL).astype(np.float32)
     hue, sat = hsv[..., 0] / 256.0 * enc.hue_bins, hsv[..., 1] / 255.0
     hue_bin = np.floor(hue).astype(np.int64) % enc.hue_bins

@@ -94,3 +94,22 @@ def test_encoders_with_different_grids_are_refused_with_a_reason() -> None:
     b = PatchDescriptorEncoder(grid=7).encode([np.zeros((64, 64, 3), np.uint8)])[0]
     with pytest.raises(ValueError, match="patch grids differ"):
         patch_similarity(a, b)
+
+
+def test_the_cameras_compared_in_one_pass_score_as_each_alone() -> None:
+    from iros.perception.kfc import patch_similarities
+
+    scenes = [(straight_corridor(), 2.0, 0.0), (junction(at=6.0), 5.0, 60.0), (junction(at=6.0), 5.4, -60.0)]
+    current = [_encode(plan, x, yaw) for plan, x, yaw in scenes]
+    key = [_encode(plan, x - 0.3, yaw, seed=1) for plan, x, yaw in scenes]
+    for tolerance in (0, 1, 2):
+        batched = patch_similarities(current, key, shift_tolerance=tolerance)
+        alone = [patch_similarity(a, b, shift_tolerance=tolerance) for a, b in zip(current, key, strict=True)]
+        np.testing.assert_allclose(batched, alone, atol=1e-6)
+        assert len(set(np.round(batched, 4))) == 3  # three different scores, not one broadcast
+    # Cameras on different grids (an encoder change) are still scored, each on its own grid.
+    coarse = PatchDescriptorEncoder(grid=7).encode([render(straight_corridor(), 2.0, 0.0, 0.0).rgb])[0]
+    mixed = patch_similarities([current[0], coarse], [key[0], coarse])
+    assert mixed[1] == pytest.approx(1.0, abs=1e-6) and mixed[0] < 1.0
+    with pytest.raises(ValueError, match="patch grids differ"):
+        patch_similarities([current[0]], [coarse])

@@ -188,3 +188,19 @@ def test_a_standing_robot_is_re_described_after_the_max_interval_and_a_new_trip_
     assert flags == [True, False, False]
     perception.close()
     never.close()
+
+
+def test_the_gate_decodes_at_reduced_scale_but_checks_the_exact_size() -> None:
+    # At 640x480 the gate reads the JPEG at 1/4 (160x120 >= the descriptor's 112): a
+    # 637x480 image decodes to the same 160x120, so only the header can tell it from 640x480.
+    perception = _perception()
+    frames = frame_set(straight_corridor(), 1.0, cameras=("front", "right"), width=640, height=480)
+    right = frames.camera("right")
+    off_by_three = encode_jpeg(np.full((480, 637, 3), 128, np.uint8))
+    result = perception.process(_replace(frames, "right", data=off_by_three))
+    assert right is not None and (right.width, right.height) == (640, 480)
+    assert result.problems == ("missing_camera", "wrong_size")
+    assert "right camera: JPEG is 637x480 but the metadata says 640x480" in " | ".join(result.scene.notes)
+    # The key-frame stages see the front camera's full-size image: its VP is in 640-wide pixels.
+    assert 240.0 < result.scene.vanishing_points["front"][0] < 400.0
+    perception.close()

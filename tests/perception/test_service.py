@@ -92,7 +92,7 @@ def test_frames_in_scene_descriptions_out(router: Router, tmp_path: Path) -> Non
         assert set(scene.latency_ms) >= {"encoder", "kfc", "segmentation", "vp_zones", "ocr", "description"}
 
         repeat = send(_with_sign(frame_set(junction(at=6.0), 5.0, seq=2), "306"))
-        assert not repeat.is_key and repeat.combined > 0.9
+        assert not repeat.is_key and repeat.combined > 0.85
 
         corrupt = frame_set(straight_corridor(), 5.0, seq=3)
         corrupt = corrupt.model_copy(

@@ -49,6 +49,14 @@ def test_out_of_range_value_names_field_value_and_limit(tmp_path: Path) -> None:
     assert "matcher.threshold" in message and "1.5" in message and "less than or equal to 1" in message
 
 
+def test_a_descriptor_size_off_its_grid_says_what_to_pick() -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(env={"IROS__PERCEPTION__DESCRIPTOR_SIZE": "100"})
+    message = str(info.value)
+    assert "\n" not in message
+    assert "descriptor_size 100 is not a multiple of descriptor_grid 14; pick a size like 112" in message
+
+
 def test_environment_error_names_the_variable() -> None:
     with pytest.raises(ConfigError, match="IROS__REASONER__TOKEN_BUDGET") as info:
         load_config(env={"IROS__REASONER__TOKEN_BUDGET": "lots"})

@@ -39,6 +39,9 @@ class Encoding:
 
 class ImageEncoder(Protocol):
     name: str
+    # The short side, in pixels, the encoder resizes its input to: perception decodes the
+    # gate's JPEGs at the smallest scale that still has it (shared.images.largest_scale).
+    input_side: int
 
     def encode(self, images: Sequence[np.ndarray]) -> list[Encoding]:
         """Encode HxWx3 uint8 RGB images in one batch."""
@@ -47,6 +50,26 @@ class ImageEncoder(Protocol):
     def goal_similarity(self, encodings: Sequence[Encoding], text: str) -> float | None:
         """Vision-text similarity in [0, 1] of the best image to ``text``; None if unsupported."""
         ...
+
+
+INTENSITY_LEVELS = 64  # grey levels the descriptor's intensity histogram tells apart (grey >> 2)
+
+
+def shrink(image: np.ndarray, size: int) -> np.ndarray:
+    """``image`` resized to size x size: area averaging from 2x and more (no aliasing),
+    bilinear below that (what the gate's 1/4 JPEG decode leaves: 160x120 -> 112, 4x cheaper)."""
+    h, w = image.shape[:2]
+    area = min(h, w) >= 2 * size
+    return cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if area else cv2.INTER_LINEAR)
+
+
+def intensity_weights(level: np.ndarray, bins: int) -> np.ndarray:
+    """[..., bins] float32 soft-histogram weights of quantised grey levels (grey >> 2), the
+    Gaussian kernel evaluated at each level's centre grey value."""
+    grey = (np.asarray(level, np.float32) * 4.0 + 1.5)[..., None]
+    centres = (np.arange(bins, dtype=np.float32) + 0.5) / bins * 255.0
+    width = 255.0 / bins
+    return np.exp(-0.5 * ((grey - centres) / (0.6 * width)) ** 2).astype(np.float32)
 
 
 def _unit_rows(x: np.ndarray) -> np.ndarray:
@@ -65,7 +88,7 @@ class PatchDescriptorEncoder:
     def __init__(
         self,
         grid: int = 14,
-        size: int = 224,
+        size: int = 112,
         orientation_bins: int = 8,
         intensity_bins: int = 8,
         hue_bins: int = 6,
@@ -83,6 +106,7 @@ class PatchDescriptorEncoder:
         # flat: its mass goes to the flat bin, so sensor noise on a bare wall is no "edge".
         self.flat_gradient = flat_gradient
         self.structure_weight = structure_weight
+        self.input_side = size
         # Lookup tables and index grids, built on first use (they depend only on the settings).
         self._cell_cache: dict[tuple[int, int, int], np.ndarray] = {}
         self._intensity: np.ndarray | None = None
@@ -97,40 +121,35 @@ class PatchDescriptorEncoder:
             return []
         # All cameras in one pass: per-cell histograms are weighted bincounts over an
         # (image, cell, bin) index, not sums of per-pixel one-hot [size, size, K] arrays.
-        n, g = len(images), self.grid
-        smalls = [cv2.resize(i, (self.size, self.size), interpolation=cv2.INTER_AREA) for i in images]
-        gray = np.stack([cv2.cvtColor(s, cv2.COLOR_RGB2GRAY) for s in smalls])
-        planes = [cv2.split(cv2.cvtColor(s, cv2.COLOR_RGB2HSV_FULL)) for s in smalls]
-        hue_level = np.stack([p[0] for p in planes])
-        sat_level = np.stack([p[1] for p in planes])
+        n, g, size = len(images), self.grid, self.size
+        # The cameras stacked as one tall image: colour conversions are per pixel, so one
+        # OpenCV call converts all three (per-call overhead is most of the cost at 112x112).
+        tall = np.concatenate([shrink(i, size) for i in images], axis=0)  # [n * size, size, 3]
+        gray = cv2.cvtColor(tall, cv2.COLOR_RGB2GRAY).reshape(n, size, size)
+        hue_level, sat_level, _ = cv2.split(cv2.cvtColor(tall, cv2.COLOR_RGB2HSV_FULL))
         cells = n * g * g
 
         structure = self._orientation_cells(gray, n)
         # Intensity: a pixel's soft histogram depends on its grey level alone, so a cell's
-        # sum is its 256-level grey histogram times a [256, bins] table.
-        counts = np.bincount((self._cell_index(n, 256) + gray).ravel(), minlength=cells * 256)
-        # einsum, not matmul: a BLAS call wakes OpenBLAS's threads, whose spinning on a
-        # 2-core CPU slows every other step (measured: the whole encode 2x slower).
-        grey_hist = counts.reshape(cells, 256).astype(np.float64)
-        intensity = np.einsum("cl,lk->ck", grey_hist, self._intensity_table())
+        # sum is its grey histogram times a [levels, bins] table; 64 levels (grey >> 2) are
+        # finer than the kernel (~19 grey levels wide) and make both steps 4x smaller.
+        levels = INTENSITY_LEVELS
+        counts = np.bincount((self._cell_index(n, levels) + (gray >> 2)).ravel(), minlength=cells * levels)
+        intensity = counts.reshape(cells, levels).astype(np.float32) @ self._intensity_table()
         # Hue: saturation-weighted hue bins; the last bin collects (1 - saturation), grey
-        # pixels having no hue: a cell's pixel count minus its saturation sum.
-        hue_bin = cv2.LUT(hue_level.reshape(-1, self.size), self._hue_table()).reshape(gray.shape)
+        # pixels having no hue: a cell's pixel count minus its saturation sum (both x 255).
+        hue_bin = cv2.LUT(hue_level, self._hue_table()).reshape(gray.shape)
         hue_idx = (self._cell_index(n, self.hue_bins) + hue_bin).ravel()
-        hue = np.bincount(hue_idx, sat_level.ravel(), cells * self.hue_bins) / 255.0
-        hue = hue.reshape(cells, self.hue_bins)
-        grey = (self.size // self.grid) ** 2 - hue.sum(axis=1, keepdims=True)
-        hue_hist = np.concatenate([hue, grey], axis=1)
+        hue = np.bincount(hue_idx, sat_level.ravel(), cells * self.hue_bins).reshape(cells, self.hue_bins)
+        grey = 255.0 * (size // g) ** 2 - hue.sum(axis=1, keepdims=True)
 
-        def hellinger(hist: np.ndarray) -> np.ndarray:
-            return np.sqrt(hist / np.maximum(hist.sum(axis=-1, keepdims=True), 1e-12))
-
-        ws = np.sqrt(self.structure_weight)
-        wc = np.sqrt(1.0 - self.structure_weight)
-        # Colour: intensity and hue halves weigh equally inside the colour part.
-        colour = np.concatenate([hellinger(intensity), hellinger(hue_hist)], axis=-1) / np.sqrt(2.0)
-        desc = np.concatenate([ws * hellinger(structure), wc * colour], axis=-1).reshape(n, g * g, -1)
-        patches = _unit_rows(desc)  # [n, g*g, dim]
+        # Hellinger per part (square root of the part's normalised histogram: each part unit
+        # length), weighted: structure sqrt(w), intensity and hue sqrt((1 - w) / 2) each.
+        hist = np.concatenate([structure, intensity, hue, grey], axis=1)  # [cells, dim]
+        totals = np.add.reduceat(hist, self._part_starts(), axis=1)
+        desc = np.sqrt(hist / np.maximum(np.repeat(totals, self._part_sizes(), axis=1), 1e-12))
+        desc = (desc * self._part_weights()).astype(np.float32).reshape(n, g * g, -1)
+        patches = desc  # unit rows by construction: three unit parts, squared weights sum to 1
         pooled = _unit_rows(patches.mean(axis=1))
         return [Encoding(patches=patches[i], pooled=pooled[i], grid=(g, g)) for i in range(n)]
 
@@ -150,14 +169,23 @@ class PatchDescriptorEncoder:
             self._cell_cache[key] = cached
         return cached
 
+    def _part_sizes(self) -> list[int]:
+        return [self.orientation_bins + 1, self.intensity_bins, self.hue_bins + 1]
+
+    def _part_starts(self) -> list[int]:
+        sizes = self._part_sizes()
+        return [0, sizes[0], sizes[0] + sizes[1]]
+
+    def _part_weights(self) -> np.ndarray:
+        ws, wc = math.sqrt(self.structure_weight), math.sqrt((1.0 - self.structure_weight) / 2.0)
+        return np.repeat(np.array([ws, wc, wc]), self._part_sizes())
+
     def _intensity_table(self) -> np.ndarray:
+        """[INTENSITY_LEVELS, bins] float32: the soft histogram of each quantised grey level."""
         if self._intensity is None:
             # Soft intensity histogram (Gaussian kernel over bin centres): robust to small
             # exposure changes, still separating a dark opening from a bright wall.
-            centres = (np.arange(self.intensity_bins) + 0.5) / self.intensity_bins * 255.0
-            width = 255.0 / self.intensity_bins
-            levels = np.arange(256, dtype=np.float32)[:, None]
-            self._intensity = np.exp(-0.5 * ((levels - centres) / (0.6 * width)) ** 2)
+            self._intensity = intensity_weights(np.arange(INTENSITY_LEVELS), self.intensity_bins)
         return self._intensity
 
     def _hue_table(self) -> np.ndarray:
@@ -171,26 +199,36 @@ class PatchDescriptorEncoder:
     def _orientation_cells(self, gray: np.ndarray, n: int) -> np.ndarray:
         """[cells, orientation_bins + 1]: soft-binned gradient magnitude per cell, then the flat bin."""
         bins = self.orientation_bins
-        # Sobel of integer grey levels is exact in float32; scale 1/4 is the old "/ 4.0".
-        gx = np.stack([cv2.Sobel(i, cv2.CV_32F, 1, 0, ksize=3, scale=0.25) for i in gray])
-        gy = np.stack([cv2.Sobel(i, cv2.CV_32F, 0, 1, ksize=3, scale=0.25) for i in gray])
-        magnitude = np.stack([cv2.magnitude(x, y) for x, y in zip(gx, gy, strict=True)])
-        # Unsigned angle (an edge is an edge both ways): np.mod(atan2, pi) without np.mod's
-        # slow float path; same values: pi itself maps to 0, negatives gain pi.
+        # Sobel of integer grey levels is exact in float32; scale 1/4 is the old "/ 4.0". All
+        # cameras in one call each way: every image gets its own reflected top and bottom row
+        # (OpenCV's default border, BORDER_REFLECT_101), so no kernel reaches the next image.
+        size = self.size
+        tall = np.empty((n, size + 2, size), np.uint8)
+        tall[:, 1:-1] = gray
+        tall[:, 0], tall[:, -1] = gray[:, 1], gray[:, -2]
+        tall = tall.reshape(-1, size)
+        gx_tall = cv2.Sobel(tall, cv2.CV_32F, 1, 0, ksize=3, scale=0.25)
+        gy_tall = cv2.Sobel(tall, cv2.CV_32F, 0, 1, ksize=3, scale=0.25)
+        magnitude = cv2.magnitude(gx_tall, gy_tall).reshape(n, size + 2, size)[:, 1:-1]
+        gx = gx_tall.reshape(n, size + 2, size)[:, 1:-1]
+        gy = gy_tall.reshape(n, size + 2, size)[:, 1:-1]
+        # Unsigned angle (an edge is an edge both ways): negatives gain pi, so the angle is in
+        # [0, pi]; pi itself (an edge pointing exactly left) lands half in the last bin and half,
+        # through the wrap-around slot, in the first: the same as 0.
         angle = np.arctan2(gy, gx)
-        pi = np.float32(np.pi)
-        angle[angle >= pi] = 0.0
-        angle += (angle < 0) * pi
+        angle += (angle < 0) * np.float32(np.pi)
         # Soft (linear) orientation binning so a slightly rotated edge stays in its bins.
-        pos = angle / pi * bins - 0.5  # in [-0.5, bins - 0.5)
+        pos = angle
+        pos *= np.float32(bins / np.pi)
+        pos -= np.float32(0.5)  # in [-0.5, bins - 0.5]
         low_f = np.floor(pos)
-        frac = pos - low_f
+        high = magnitude * (pos - low_f)  # the share of the upper bin
         # Slots -1 .. bins per cell (no modulo per pixel); the two wrap-around slots fold back.
         idx = (self._cell_index(n, bins + 2, 1) + low_f.astype(np.intp)).ravel()
         cells = n * self.grid * self.grid
         size = cells * (bins + 2)
-        hist = np.bincount(idx, (magnitude * (1 - frac)).ravel(), size)
-        hist += np.bincount(idx + 1, (magnitude * frac).ravel(), size)
+        hist = np.bincount(idx, (magnitude - high).ravel(), size)
+        hist += np.bincount(idx + 1, high.ravel(), size)
         hist = hist.reshape(cells, bins + 2)
         orient = hist[:, 1 : bins + 1].copy()
         orient[:, bins - 1] += hist[:, 0]
@@ -216,6 +254,7 @@ class SiglipEncoder:
         self.device = device
         self.dtype = dtype
         self._text_cache: dict[str, np.ndarray] = {}
+        self.input_side = int(getattr(self._vision().config, "image_size", 224))
 
     @classmethod
     def load(cls, ref: ModelRef, what: str = "perception.encoder_model") -> SiglipEncoder:
@@ -289,9 +328,9 @@ class SiglipEncoder:
         return float(1.0 / (1.0 + np.exp(-(scale * cos + bias))))
 
 
-def load_encoder(kind: str, ref: ModelRef, *, grid: int = 14) -> ImageEncoder:
+def load_encoder(kind: str, ref: ModelRef, *, grid: int = 14, size: int = 112) -> ImageEncoder:
     if kind == "patch_descriptor":
-        return PatchDescriptorEncoder(grid=grid)
+        return PatchDescriptorEncoder(grid=grid, size=size)
     if kind == "siglip":
         return SiglipEncoder.load(ref)
     raise ValueError(f"perception.encoder {kind!r}: use patch_descriptor or siglip")

@@ -10,7 +10,8 @@ by default, so a branch seen by one side camera alone is enough.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import functools
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -34,35 +35,68 @@ def patch_similarity(
     a door sliding past by a cell as the robot drives is not a new state; a branch that
     replaces a wall is.
     """
-    if current.patches.shape != key.patches.shape or current.grid != key.grid:
-        raise ValueError(
-            f"patch grids differ: {current.patches.shape} vs {key.patches.shape}; "
-            "the encoder changed between key frames"
+    return float(patch_similarities([current], [key], centre=centre, shift_tolerance=shift_tolerance)[0])
+
+
+def patch_similarities(
+    current: Sequence[Encoding], key: Sequence[Encoding], *, centre: bool = True, shift_tolerance: int = 1
+) -> np.ndarray:
+    """:func:`patch_similarity` of each pair, all pairs (the cameras) in one vectorised pass."""
+    for a_enc, b_enc in zip(current, key, strict=True):
+        if a_enc.patches.shape != b_enc.patches.shape or a_enc.grid != b_enc.grid:
+            raise ValueError(
+                f"patch grids differ: {a_enc.patches.shape} vs {b_enc.patches.shape}; "
+                "the encoder changed between key frames"
+            )
+    if not current:
+        return np.zeros(0)
+    grids = {e.grid for e in current}
+    if len(grids) > 1:  # cameras on different encoders: one pass per grid
+        return np.array(
+            [
+                patch_similarity(a, b, centre=centre, shift_tolerance=shift_tolerance)
+                for a, b in zip(current, key, strict=True)
+            ]
         )
-    a, b = current.patches, key.patches
+    a = np.stack([e.patches for e in current])  # [n, P, D]
+    b = np.stack([e.patches for e in key])
     if centre:
-        mean = (a.mean(axis=0) + b.mean(axis=0)) / 2.0
+        mean = (a.sum(axis=1, keepdims=True) + b.sum(axis=1, keepdims=True)) * (0.5 / a.shape[1])
         a, b = a - mean, b - mean
-    a = a / np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-6)
-    b = b / np.maximum(np.linalg.norm(b, axis=1, keepdims=True), 1e-6)
-    rows, cols = current.grid
-    a = a.reshape(rows, cols, -1)
-    b = b.reshape(rows, cols, -1)
+    # Unit rows (sum of squares by einsum: np.linalg.norm costs more than the rest here).
+    a = a / np.maximum(np.sqrt(np.einsum("npd,npd->np", a, a)), 1e-6)[..., None]
+    b = b / np.maximum(np.sqrt(np.einsum("npd,npd->np", b, b)), 1e-6)[..., None]
+    n = len(current)
+    rows, cols = current[0].grid
+    a = a.reshape(n, rows, cols, -1)
     t = max(0, shift_tolerance)
-    padded = np.pad(b, ((t, t), (t, t), (0, 0)))
-    best = np.full((rows, cols), -1.0, np.float32)
-    for dy in range(-t, t + 1):
-        for dx in range(-t, t + 1):
-            shifted = padded[t + dy : t + dy + rows, t + dx : t + dx + cols]
-            valid = _inside(rows, cols, dy, dx)
-            best = np.where(valid, np.maximum(best, np.einsum("ijd,ijd->ij", a, shifted)), best)
-    return float(np.clip(best.mean(), -1.0, 1.0))
+    padded = np.zeros((n, rows + 2 * t, cols + 2 * t, a.shape[-1]), a.dtype)
+    padded[:, t : t + rows, t : t + cols] = b.reshape(n, rows, cols, -1)
+    # Every shift at once: [shifts, n, rows, cols] dot products; a shift that leaves the grid
+    # is no match (-inf), and the zero shift is always inside, so every cell has a best.
+    shifted = np.stack(
+        [
+            padded[:, t + dy : t + dy + rows, t + dx : t + dx + cols]
+            for dy in range(-t, t + 1)
+            for dx in range(-t, t + 1)
+        ]
+    )
+    dots = np.einsum("nijd,snijd->snij", a, shifted)
+    best = np.where(_inside(rows, cols, t)[:, None], dots, -np.inf).max(axis=0)
+    return np.clip(best.mean(axis=(1, 2)), -1.0, 1.0)
 
 
-def _inside(rows: int, cols: int, dy: int, dx: int) -> np.ndarray:
-    """Cells whose neighbour at (dy, dx) lies inside the grid (padding is no match)."""
-    r = np.arange(rows)[:, None] + dy
-    c = np.arange(cols)[None, :] + dx
+@functools.lru_cache(maxsize=16)
+def _inside(rows: int, cols: int, t: int) -> np.ndarray:
+    """[shifts, rows, cols]: cells whose neighbour at each shift lies inside the grid."""
+    r = (
+        np.arange(rows)[None, :, None]
+        + np.array([dy for dy in range(-t, t + 1) for _ in range(-t, t + 1)])[:, None, None]
+    )
+    c = (
+        np.arange(cols)[None, None, :]
+        + np.array([dx for _ in range(-t, t + 1) for dx in range(-t, t + 1)])[:, None, None]
+    )
     return (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
 
 
@@ -97,12 +131,17 @@ def compare(
     if key is None:
         return KfcResult({}, 0.0, True, "first frame set")
 
-    def score(a: Encoding, b: Encoding) -> float:
-        if method == "pooled":
-            return pooled_similarity(a, b)
-        return patch_similarity(a, b, centre=centre, shift_tolerance=shift_tolerance)
-
-    per_camera = {name: score(enc, key[name]) for name, enc in current.items() if name in key}
+    common = [name for name in current if name in key]
+    if method == "pooled":
+        scores = [pooled_similarity(current[name], key[name]) for name in common]
+    else:
+        scores = patch_similarities(
+            [current[name] for name in common],
+            [key[name] for name in common],
+            centre=centre,
+            shift_tolerance=shift_tolerance,
+        ).tolist()
+    per_camera = dict(zip(common, (float(v) for v in scores), strict=True))
     if not per_camera:
         return KfcResult({}, 0.0, True, "no camera in common with the last key frame")
     values = list(per_camera.values())

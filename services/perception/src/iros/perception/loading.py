@@ -34,7 +34,9 @@ def load_backends(settings: PerceptionSettings) -> tuple[ImageEncoder, Segmenter
         import torch
 
         torch.set_num_threads(settings.torch_threads)
-    encoder = load_encoder(settings.encoder, settings.encoder_model, grid=settings.descriptor_grid)
+    encoder = load_encoder(
+        settings.encoder, settings.encoder_model, grid=settings.descriptor_grid, size=settings.descriptor_size
+    )
     segmenter = load_segmenter(settings.segmentation, settings.segmentation_model)
     ocr = load_ocr(
         settings.ocr,

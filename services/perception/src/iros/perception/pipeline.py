@@ -1,7 +1,9 @@
 """System One's per-frame-set perception: FrameSet -> GateScore (+ SceneDescription on key frames).
 
-Every frame set: decode and check the cameras, encode them (three cameras in one batch),
-Key Frame Compare against the last key frame. On a key frame only: segmentation and OCR
+Every frame set: decode and check the cameras at the encoder's scale (libjpeg's reduced
+decode: a 640x480 JPEG read at 1/4 for the 112-pixel descriptor), encode them (three cameras
+in one batch), Key Frame Compare against the last key frame. On a key frame only: the full-
+resolution decode, then segmentation and OCR
 run concurrently (two worker threads; both release the GIL in torch/onnxruntime), then
 vanishing points and zones per camera, then the description with per-stage latency.
 
@@ -30,7 +32,7 @@ from iros.perception.vanishing import VanishingPoint, VpSettings, rig_consistent
 from iros.perception.zones import ZoneSettings, locate, spatial_facts
 from iros.shared import ade20k
 from iros.shared.config.perception import PerceptionSettings
-from iros.shared.images import ImageDecodeError, decode_jpeg
+from iros.shared.images import ImageDecodeError, decode_jpeg, jpeg_size, largest_scale
 from iros.shared.messages import (
     CAMERA_NAMES,
     CameraImage,
@@ -60,10 +62,15 @@ class Result:
 @dataclass
 class _Usable:
     names: list[CameraName] = field(default_factory=list)
-    images: list[np.ndarray] = field(default_factory=list)
+    thumbs: list[np.ndarray] = field(default_factory=list)  # decoded at the gate's scale
+    images: list[np.ndarray] = field(default_factory=list)  # full size, decoded on key frames only
     cameras: list[CameraImage] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
+
+
+def _unit_interval(value: float) -> float:
+    return min(1.0, max(-1.0, float(value)))
 
 
 class Perception:
@@ -111,34 +118,68 @@ class Perception:
 
     def _usable(self, frames: FrameSet) -> _Usable:
         out = _Usable()
-        for name in CAMERA_NAMES:
-            camera = frames.camera(name)
+        present = [(name, frames.camera(name)) for name in CAMERA_NAMES]
+        cameras = [(name, camera) for name, camera in present if camera is not None]
+        for name, camera in present:
             if camera is None:
                 out.notes.append(f"{name} camera missing from the frame set")
                 out.problems.append("missing_camera")
-                continue
-            try:
-                rgb = decode_jpeg(camera.data)
-            except ImageDecodeError as exc:
-                out.notes.append(f"{name} camera: corrupt JPEG ({exc}); left out")
-                out.problems.append("corrupt_jpeg")
-                continue
-            if rgb.shape[:2] != (camera.height, camera.width):
-                out.notes.append(
-                    f"{name} camera: JPEG is {rgb.shape[1]}x{rgb.shape[0]} but the metadata says "
-                    f"{camera.width}x{camera.height}; left out"
-                )
-                out.problems.append("wrong_size")
-                continue
-            level = float(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).mean())
-            if level < self.settings.black_level:
-                out.notes.append(f"{name} camera: black frame (mean grey {level:.1f}); left out")
-                out.problems.append("black_frame")
+        if self.settings.parallel_stages and len(cameras) > 1:
+            futures = [self._pool.submit(self._gate_image, c) for _, c in cameras[1:]]
+            checked = [self._gate_image(cameras[0][1]), *(f.result() for f in futures)]
+        else:
+            checked = [self._gate_image(c) for _, c in cameras]
+        for (name, camera), (rgb, note, problem) in zip(cameras, checked, strict=True):
+            if rgb is None:
+                out.notes.append(f"{name} camera: {note}")
+                out.problems.append(problem)
                 continue
             out.names.append(name)
-            out.images.append(rgb)
+            out.thumbs.append(rgb)
             out.cameras.append(camera)
         return out
+
+    def _gate_image(self, camera: CameraImage) -> tuple[np.ndarray | None, str, str]:
+        """The camera's image at the gate's scale, or (None, note, problem code)."""
+        # The gate needs no more pixels than the encoder looks at: decode at the smallest
+        # scale that keeps them (the key-frame stages decode in full, _full_images).
+        scale = largest_scale(camera.width, camera.height, self.encoder.input_side)
+        try:
+            rgb = decode_jpeg(camera.data, scale)
+            # A reduced decode rounds the size up: compare the header's exact size instead.
+            size = jpeg_size(camera.data) if scale > 1 else (rgb.shape[1], rgb.shape[0])
+        except ImageDecodeError as exc:
+            return None, f"corrupt JPEG ({exc}); left out", "corrupt_jpeg"
+        if size != (camera.width, camera.height):
+            return (
+                None,
+                f"JPEG is {size[0]}x{size[1]} but the metadata says {camera.width}x{camera.height}; left out",
+                "wrong_size",
+            )
+        # Mean grey level from the channel means (grey is linear in RGB): no grey image needed.
+        r, g, b, _ = cv2.mean(rgb)
+        level = 0.299 * r + 0.587 * g + 0.114 * b
+        if level < self.settings.black_level:
+            return None, f"black frame (mean grey {level:.1f}); left out", "black_frame"
+        return rgb, "", ""
+
+    @staticmethod
+    def _full_images(usable: _Usable) -> None:
+        """Full-size decodes for the key-frame stages. The same bytes decoded at the gate's
+        scale, so a failure here is rare (libjpeg fills a truncated tail in both): the
+        gate's image, enlarged, stands in and a note says so."""
+        usable.images = []
+        for name, camera, thumb in zip(usable.names, usable.cameras, usable.thumbs, strict=True):
+            if thumb.shape[:2] == (camera.height, camera.width):
+                usable.images.append(thumb)
+                continue
+            try:
+                usable.images.append(decode_jpeg(camera.data))
+            except ImageDecodeError as exc:
+                usable.notes.append(f"{name} camera: full-size decode failed ({exc}); gate image enlarged")
+                usable.problems.append("corrupt_jpeg")
+                size = (camera.width, camera.height)
+                usable.images.append(cv2.resize(thumb, size, interpolation=cv2.INTER_LINEAR))
 
     # -- the per-frame-set function
 
@@ -158,9 +199,9 @@ class Perception:
 
         t0 = self.clock()
         if self.settings.batch_cameras:
-            encodings = self.encoder.encode(usable.images)
+            encodings = self.encoder.encode(usable.thumbs)
         else:
-            encodings = [self.encoder.encode([image])[0] for image in usable.images]
+            encodings = [self.encoder.encode([image])[0] for image in usable.thumbs]
         current = dict(zip(usable.names, encodings, strict=True))
         t1 = self.clock()
         latency["encoder"] = (t1 - t0) * 1000.0
@@ -179,8 +220,8 @@ class Perception:
         gate = GateScore(
             seq=frames.seq,
             stamp=frames.stamp,
-            per_camera={k: float(np.clip(v, -1.0, 1.0)) for k, v in kfc.per_camera.items()},
-            combined=float(np.clip(kfc.combined, -1.0, 1.0)),
+            per_camera={k: _unit_interval(v) for k, v in kfc.per_camera.items()},
+            combined=_unit_interval(kfc.combined),
             threshold=self.settings.kfc_threshold,
             is_key=is_key,
             method=self.settings.kfc_method,
@@ -192,6 +233,7 @@ class Perception:
         # Cameras missing now keep their older key encoding, so they compare next time.
         self.key_frame = {**(self.key_frame or {}), **current}
         self.key_stamp = frames.stamp
+        self._full_images(usable)
         scene = self._describe_key_frame(frames, usable, encodings, goal_text, latency, started)
         return Result(gate, scene, None, tuple(scene.notes), tuple(usable.problems))
 

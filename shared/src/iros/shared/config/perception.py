@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from iros.shared.config.base import Fraction, ModelRef, Settings
 
@@ -45,6 +45,15 @@ class PerceptionSettings(Settings):
     encoder_model: ModelRef = ModelRef(repo_id="google/siglip-base-patch16-224")
     descriptor_grid: int = Field(
         default=14, ge=2, le=56, description="patch_descriptor grid side (SigLIP-224/16 has 14)"
+    )
+    descriptor_size: int = Field(
+        default=112,
+        ge=28,
+        le=448,
+        description="patch_descriptor: images are resized to this square side (a multiple of "
+        "descriptor_grid) before the histograms; 112 = 8-pixel cells on the 14 grid. The gate decodes "
+        "JPEGs at the smallest libjpeg scale (1/2, 1/4, 1/8) whose short side is still this many "
+        "pixels, so the KFC gate costs about the same at 320x240 and 640x480",
     )
     segmentation: Literal["sim_labels", "segformer"] = "sim_labels"
     segmentation_model: ModelRef = ModelRef(repo_id="nvidia/segformer-b0-finetuned-ade-512-512")
@@ -93,5 +102,18 @@ class PerceptionSettings(Settings):
         default=8.0, ge=0.0, le=255.0, description="a camera whose mean grey level is below this is black"
     )
     batch_cameras: bool = Field(default=True, description="encode/segment the cameras in one forward pass")
-    parallel_stages: bool = Field(default=True, description="run segmentation and OCR concurrently")
+    parallel_stages: bool = Field(
+        default=True,
+        description="run segmentation and OCR concurrently on key frames, and decode the cameras' JPEGs "
+        "concurrently at the gate (cv2 releases the GIL)",
+    )
     torch_threads: int = Field(default=0, ge=0, description="torch intra-op threads; 0 keeps torch's default")
+
+    @model_validator(mode="after")
+    def _descriptor_cells(self) -> PerceptionSettings:
+        if self.descriptor_size % self.descriptor_grid:
+            raise ValueError(
+                f"descriptor_size {self.descriptor_size} is not a multiple of descriptor_grid "
+                f"{self.descriptor_grid}; pick a size like {self.descriptor_grid * 8}"
+            )
+        return self
