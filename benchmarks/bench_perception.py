@@ -7,12 +7,14 @@ models). Three 640x480 cameras from the simulator (or the test corridors if the 
 is not installed), every frame set forced to be a key frame.
 
     naive:          each camera through each model on its own, stages one after another, OCR
-                    on the whole images
-    optimized:      cameras batched in one forward pass, OCR only inside the segmentation's
-                    signboard/poster regions (perception.ocr_regions: segmentation), OCR ||
-                    vanishing points + zones on two threads
-    optimized-full: batched cameras, segmentation || OCR of the whole images on two threads
-                    (the defaults: what perception does without the new option)
+                    on the whole images, SegFormer's 150 logit planes upsampled to image size
+                    before the argmax (transformers' post-processing)
+    optimized:      cameras batched in one forward pass, argmax at SegFormer's 1/4 output
+                    then the labels enlarged (perception.segmentation_upsample: labels), OCR
+                    only inside the segmentation's signboard/poster regions
+                    (perception.ocr_regions: segmentation), OCR || vanishing points + zones
+    optimized-full: batched cameras, labels enlarged, segmentation || OCR of the whole images
+                    on two threads (the defaults: what perception does without ocr_regions)
 
 All configurations share the models and are interleaved key frame by key frame.
 
@@ -63,7 +65,7 @@ def frame_sets(n: int) -> list[FrameSet]:
         return [frame_set(junction(), 1.0 + 2.0 * i, seq=i, width=640, height=480) for i in range(n)]
 
 
-def build_models():  # -> encoder, segmenter, doctr, rapidocr
+def build_models():  # -> encoder, {segmentation_upsample: segmenter}, doctr, rapidocr
     import torch
     from transformers import (
         SegformerConfig,
@@ -84,9 +86,15 @@ def build_models():  # -> encoder, segmenter, doctr, rapidocr
     encoder = SiglipEncoder(siglip, SiglipImageProcessor(), None, "cpu", torch.float32)
     segformer = SegformerForSemanticSegmentation(SegformerConfig(num_labels=150)).eval()  # b0 defaults
     processor = SegformerImageProcessor(size={"height": 512, "width": 512})
-    segmenter = SegformerSegmenter(segformer, processor, "cpu", torch.float32)
+    # One model, both ways to bring its masks to image size (perception.segmentation_upsample).
+    segmenters = {
+        upsample: SimMasksAfterSegformer(
+            SegformerSegmenter(segformer, processor, "cpu", torch.float32, upsample)
+        )
+        for upsample in ("logits", "labels")
+    }
     doctr = DoctrReader.build("db_mobilenet_v3_large", "crnn_mobilenet_v3_small", weights=None)
-    return encoder, SimMasksAfterSegformer(segmenter), doctr, RapidOcrReader()
+    return encoder, segmenters, doctr, RapidOcrReader()
 
 
 class SimMasksAfterSegformer:
@@ -116,18 +124,19 @@ PAPER_ORIN_MS: dict[str, str] = {  # the paper's Jetson Orin NX 16 GB figures (a
     "total": "700-900 (System One, with matching)",
 }
 
-# name -> (ocr, batched cameras + parallel stages, torch intra-op threads, perception.ocr_regions)
-CONFIGS: dict[str, tuple[str, bool, int, str]] = {
-    "doctr/naive": ("doctr", False, 2, "full"),
-    "doctr/optimized": ("doctr", True, 2, "segmentation"),
-    "doctr/optimized-full": ("doctr", True, 2, "full"),
-    "rapidocr/naive": ("rapidocr", False, 2, "full"),
-    "rapidocr/optimized": ("rapidocr", True, 2, "segmentation"),
-    "rapidocr/optimized-full": ("rapidocr", True, 2, "full"),
+# name -> (ocr, batched cameras + parallel stages, torch intra-op threads, perception.ocr_regions,
+# perception.segmentation_upsample)
+CONFIGS: dict[str, tuple[str, bool, int, str, str]] = {
+    "doctr/naive": ("doctr", False, 2, "full", "logits"),
+    "doctr/optimized": ("doctr", True, 2, "segmentation", "labels"),
+    "doctr/optimized-full": ("doctr", True, 2, "full", "labels"),
+    "rapidocr/naive": ("rapidocr", False, 2, "full", "logits"),
+    "rapidocr/optimized": ("rapidocr", True, 2, "segmentation", "labels"),
+    "rapidocr/optimized-full": ("rapidocr", True, 2, "full", "labels"),
 }
 VARIANTS: dict[str, str] = {
-    "optimized": "batched cameras, OCR in segmentation regions || zones",
-    "optimized-full": "batched cameras, segmentation || whole-image OCR",
+    "optimized": "batched cameras, labels enlarged, OCR in segmentation regions || zones",
+    "optimized-full": "batched cameras, labels enlarged, segmentation || whole-image OCR",
 }
 
 
@@ -169,17 +178,24 @@ def main() -> int:
     from iros.shared.config.perception import PerceptionSettings
 
     t0 = time.perf_counter()
-    encoder, segmenter, doctr, rapid = build_models()
+    encoder, segmenters, doctr, rapid = build_models()
     readers = {"doctr": doctr, "rapidocr": rapid}
     frames = frame_sets(4)
     default_threads = torch.get_num_threads()
     print(f"models built in {time.perf_counter() - t0:.1f} s; {machine()}", flush=True)
     pipelines = {}
-    for name, (ocr_name, fast, _threads, regions) in CONFIGS.items():
+    for name, (ocr_name, fast, _threads, regions, upsample) in CONFIGS.items():
         settings = PerceptionSettings(
-            batch_cameras=fast, parallel_stages=fast, ocr=ocr_name, ocr_regions=regions
+            batch_cameras=fast,
+            parallel_stages=fast,
+            ocr=ocr_name,
+            ocr_regions=regions,
+            segmentation="segformer",
+            segmentation_upsample=upsample,
         )
-        pipelines[name] = Perception(encoder, segmenter, readers[ocr_name], settings, time.perf_counter)
+        pipelines[name] = Perception(
+            encoder, segmenters[upsample], readers[ocr_name], settings, time.perf_counter
+        )
     results: dict[str, dict[str, list[float]]] = {name: {s: [] for s in STAGES} for name in CONFIGS}
     order = list(CONFIGS)
     try:
@@ -213,7 +229,7 @@ def main() -> int:
         for variant, note in VARIANTS.items():
             print(
                 f"\n### Key frame, SigLIP-base + SegFormer-b0 (512x512) + {label}: naive (per camera, "
-                f"stages in sequence, whole-image OCR) vs {variant} ({note}); torch x{default_threads}, "
+                f"stages in sequence, whole-image OCR, logits upsampled) vs {variant} ({note}); torch x{default_threads}, "
                 f"n={args.reps}, random weights, CPU\n"
             )
             naive, fast = results[f"{ocr_name}/naive"], results[f"{ocr_name}/{variant}"]

@@ -228,8 +228,10 @@ def docs_page(
         "SigLIP-base patch16-224 on three 640x480 cameras, SegFormer-b0 at 512x512, docTR "
         "(db_mobilenet_v3_large + crnn_mobilenet_v3_small) or rapidocr, vanishing point + zones, "
         "description, all-MiniLM-L6-v2 matching. Naive: each camera on its own, stages in "
-        "sequence, OCR on the whole images; optimized: cameras batched, OCR only inside the "
-        "segmentation's signboard/poster regions, OCR || vanishing points + zones (masks: the "
+        "sequence, OCR on the whole images, SegFormer's 150 logit planes upsampled to image size "
+        "before the argmax; optimized: cameras batched, argmax at SegFormer's 1/4 output and the "
+        "labels enlarged, OCR only inside the segmentation's signboard/poster regions, OCR || "
+        "vanishing points + zones (masks: the "
         "simulator's labels after SegFormer's full forward pass, as random weights segment "
         "nothing). The paper's column is a Jetson Orin NX 16 GB (GPU): a different machine, for "
         "reference only.",

@@ -37,7 +37,9 @@ def load_backends(settings: PerceptionSettings) -> tuple[ImageEncoder, Segmenter
     encoder = load_encoder(
         settings.encoder, settings.encoder_model, grid=settings.descriptor_grid, size=settings.descriptor_size
     )
-    segmenter = load_segmenter(settings.segmentation, settings.segmentation_model)
+    segmenter = load_segmenter(
+        settings.segmentation, settings.segmentation_model, upsample=settings.segmentation_upsample
+    )
     ocr = load_ocr(
         settings.ocr,
         settings.ocr_model,

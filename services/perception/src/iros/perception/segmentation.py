@@ -3,14 +3,15 @@
 - :class:`SimLabelSegmenter`: the simulator's ground-truth label image carried in
   ``CameraImage.labels`` (offline default for simulated frames; real cameras never set it).
 - :class:`SegformerSegmenter`: SegFormer (b0, ADE20K) through transformers, all cameras in
-  one forward pass, logits upsampled to each image's size.
+  one forward pass; masks at each image's size by :func:`labels_at_size`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
+import cv2
 import numpy as np
 
 from iros.shared.config.base import ModelRef
@@ -51,17 +52,45 @@ class SimLabelSegmenter:
         return out
 
 
+Upsample = Literal["labels", "logits"]
+
+
+def labels_at_size(logits: Any, size: tuple[int, int], upsample: Upsample = "labels") -> np.ndarray:
+    """[C, h, w] class logits (a torch tensor) -> [H, W] uint8 label mask, ``size`` = (H, W).
+
+    ``labels``: argmax at the logits' resolution (SegFormer's 1/4 of its input), then the label
+    map enlarged nearest-neighbour. ``logits``: the C logit planes upsampled bilinearly first,
+    then argmax (transformers' post_process_semantic_segmentation). The two differ only within
+    about one low-resolution pixel of a class boundary; ``labels`` never builds the C x H x W
+    volume (150 x 480 x 640 floats a camera), which was 40 % of SegFormer's CPU time.
+    """
+    import torch
+
+    if upsample == "logits":
+        up = torch.nn.functional.interpolate(logits[None], size=size, mode="bilinear", align_corners=False)
+        return up.argmax(dim=1)[0].to(torch.uint8).cpu().numpy()
+    low = logits.argmax(dim=0).to(torch.uint8).cpu().numpy()
+    # NEAREST_EXACT maps pixel centres as align_corners=False does: output pixel i takes source
+    # floor((i + 0.5) * h / H), so each low-res label covers the block it was computed for.
+    return cv2.resize(low, (size[1], size[0]), interpolation=cv2.INTER_NEAREST_EXACT)
+
+
 class SegformerSegmenter:
     name = "segformer"
 
-    def __init__(self, model: Any, processor: Any, device: str, dtype: Any) -> None:
+    def __init__(
+        self, model: Any, processor: Any, device: str, dtype: Any, upsample: Upsample = "labels"
+    ) -> None:
         self.model = model
         self.processor = processor
         self.device = device
         self.dtype = dtype
+        self.upsample: Upsample = upsample
 
     @classmethod
-    def load(cls, ref: ModelRef, what: str = "perception.segmentation_model") -> SegformerSegmenter:
+    def load(
+        cls, ref: ModelRef, what: str = "perception.segmentation_model", upsample: Upsample = "labels"
+    ) -> SegformerSegmenter:
         from transformers import AutoImageProcessor, SegformerForSemanticSegmentation
 
         directory = resolve_model_dir(ref, what)
@@ -76,7 +105,7 @@ class SegformerSegmenter:
         if model.config.num_labels > 256:
             raise ModelNotFound(f"{what}: {model.config.num_labels} labels do not fit uint8 ADE20K ids")
         model.eval().to(device)
-        return cls(model, processor, device, dtype)
+        return cls(model, processor, device, dtype, upsample)
 
     def segment(
         self, images: Sequence[np.ndarray], cameras: Sequence[CameraImage]
@@ -89,18 +118,12 @@ class SegformerSegmenter:
         pixels = inputs["pixel_values"].to(self.device, self.dtype)
         with torch.inference_mode():
             logits = self.model(pixel_values=pixels).logits.float()  # [B, C, H/4, W/4]
-        out: list[np.ndarray | None] = []
-        for i, image in enumerate(images):
-            up = torch.nn.functional.interpolate(
-                logits[i : i + 1], size=image.shape[:2], mode="bilinear", align_corners=False
-            )
-            out.append(up.argmax(dim=1)[0].to(torch.uint8).cpu().numpy())
-        return out
+        return [labels_at_size(logits[i], image.shape[:2], self.upsample) for i, image in enumerate(images)]
 
 
-def load_segmenter(kind: str, ref: ModelRef) -> Segmenter:
+def load_segmenter(kind: str, ref: ModelRef, upsample: Upsample = "labels") -> Segmenter:
     if kind == "sim_labels":
         return SimLabelSegmenter()
     if kind == "segformer":
-        return SegformerSegmenter.load(ref)
+        return SegformerSegmenter.load(ref, upsample=upsample)
     raise ValueError(f"perception.segmentation {kind!r}: use sim_labels or segformer")

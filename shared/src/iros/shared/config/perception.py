@@ -57,6 +57,13 @@ class PerceptionSettings(Settings):
     )
     segmentation: Literal["sim_labels", "segformer"] = "sim_labels"
     segmentation_model: ModelRef = ModelRef(repo_id="nvidia/segformer-b0-finetuned-ade-512-512")
+    segmentation_upsample: Literal["labels", "logits"] = Field(
+        default="labels",
+        description="SegFormer masks at image size: 'labels' = argmax at the model's 1/4 output, then "
+        "the label map enlarged (nearest); 'logits' = the 150 logit planes upsampled bilinearly, then "
+        "argmax (transformers' post-processing, ~1.7x slower segmentation on a CPU). They differ only "
+        "within ~one output pixel (4 input pixels) of class boundaries",
+    )
     ocr: Literal["rapidocr", "doctr", "none"] = "rapidocr"
     ocr_min_confidence: Fraction = 0.5
     ocr_regions: Literal["full", "segmentation"] = Field(
