@@ -229,8 +229,8 @@ def main() -> int:
         for variant, note in VARIANTS.items():
             print(
                 f"\n### Key frame, SigLIP-base + SegFormer-b0 (512x512) + {label}: naive (per camera, "
-                f"stages in sequence, whole-image OCR, logits upsampled) vs {variant} ({note}); torch x{default_threads}, "
-                f"n={args.reps}, random weights, CPU\n"
+                f"stages in sequence, whole-image OCR, logits upsampled) vs {variant} ({note}); "
+                f"torch x{default_threads}, n={args.reps}, random weights, CPU\n"
             )
             naive, fast = results[f"{ocr_name}/naive"], results[f"{ocr_name}/{variant}"]
             print(markdown_table(headers, stage_rows(naive, fast)))
