@@ -1,14 +1,18 @@
 """Time to first token of Additional Thinking with and without prefix-cache reuse (CPU).
 
-A small random Gemma3 (the real architecture classes, Gemma3's real tokenizer, hidden 512,
-6 layers) thinks on a T-junction scene with three camera images and the rule-based table
-in its prompt. "cold" prefills the whole prompt each think; "reused" prefills the static
-prefix (system prompt + goal + table + views heading) once per trip and copies its KV cache
-per think. The modes alternate think by think (ABBA); the ratio is the median of the paired
-cold / reused ratios.
+A random Gemma3 with the text tower of google/gemma-3-270m (18 layers, hidden 640: the
+smallest released Gemma3, real 262k vocabulary; a small vision tower, 16 tokens per image)
+thinks on a T-junction scene with three camera images and the rule-based table in its
+prompt, through the real classes and Gemma3's real tokenizer. "cold" prefills the whole
+prompt each think; "reused" prefills the static prefix (system prompt + goal + table + views
+heading) once per trip and copies its KV cache per think. The modes alternate think by think
+(ABBA); the ratio is the median of the paired cold / reused ratios. Each dtype in --dtypes
+is one such run (float32 first: the target; bfloat16 where the CPU has bf16 matrix units).
+``--model toy`` is the earlier hidden-512 6-layer model, whose 262k-vocabulary projection
+outweighs its layers.
 Prints a Markdown table. Needs the tokenizer: services/reasoner/fetch_tokenizer.sh.
 
-    .venv/bin/python benchmarks/bench_reasoner.py [--repeats 5] [--budget 24]
+    .venv/bin/python benchmarks/bench_reasoner.py [--repeats 5] [--budget 24] [--dtypes float32]
 """
 
 from __future__ import annotations
@@ -16,11 +20,89 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 TOKENIZER = ROOT / ".cache" / "gemma3-tokenizer"
+IMAGE_SIZE, PATCH_SIZE, TOKENS_PER_IMAGE = 64, 8, 16
+MODELS = {
+    "gemma3-270m": "text tower of google/gemma-3-270m (18 layers, hidden 640)",
+    "toy": "toy text tower (6 layers, hidden 512)",
+}
+
+
+def build_config(model: str) -> Any:
+    from transformers import Gemma3Config
+
+    from iros.reasoner.random_model import gemma3_270m_text_kwargs, tiny_gemma3_config
+
+    if model == "toy":
+        config = tiny_gemma3_config(layers=6, hidden=512, heads=4, kv_heads=2, head_dim=128)
+    else:
+        tiny = tiny_gemma3_config()
+        config = Gemma3Config(
+            text_config=gemma3_270m_text_kwargs(),
+            vision_config=tiny.vision_config.to_dict(),
+            image_token_index=tiny.image_token_index,
+            boi_token_index=tiny.boi_token_index,
+            eoi_token_index=tiny.eoi_token_index,
+        )
+    config.vision_config.image_size = IMAGE_SIZE
+    config.vision_config.patch_size = PATCH_SIZE
+    config.mm_tokens_per_image = TOKENS_PER_IMAGE
+    return config
+
+
+def measure(loaded: Any, repeats: int, budget: int) -> dict[str, Any]:
+    """ABBA-interleaved cold and reused thinks on the same requests."""
+    import numpy as np
+
+    from iros.reasoner.backends import VLMBackend
+    from iros.reasoner.random_model import junction_think_request
+    from iros.shared.config import ReasonerSettings
+
+    rng = np.random.default_rng(0)
+    modes = {"cold": False, "reused": True}
+    backends = {
+        mode: VLMBackend(ReasonerSettings(backend="gemma3", token_budget=budget, prefix_cache=reuse), loaded)
+        for mode, reuse in modes.items()
+    }
+    for backend in backends.values():  # warm-up (and, when reusing, the trip's one prefill)
+        backend.think_result(junction_think_request(0, rng, width=320, height=240))
+    results: dict[str, list[Any]] = {mode: [] for mode in modes}
+    order = list(modes)
+    for i in range(repeats):
+        # Interleaved, the order alternating (ABBA), so that load from other processes (and
+        # whatever the previous think left in the caches) hits both alike; both modes think on
+        # the same request.
+        request = junction_think_request(i + 1, rng, width=320, height=240)
+        for mode in order if i % 2 == 0 else order[::-1]:
+            results[mode].append(backends[mode].think_result(request))
+        print(f"  think {i + 1}/{repeats}", file=sys.stderr, flush=True)
+    # Each cold think and the reused one next to it saw about the same load: the median of
+    # these paired ratios moves less with load drifting over the run than a ratio of medians.
+    pairs = zip(results["cold"], results["reused"], strict=True)
+    paired = [c.stats.ttft_s / r.stats.ttft_s for c, r in pairs]
+    return {"results": results, "paired": paired}
+
+
+def summarise(runs: list[Any]) -> dict[str, float]:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from common import percentile
+
+    ttfts = [r.stats.ttft_s * 1000 for r in runs]
+    return {
+        "ttft_median_ms": statistics.median(ttfts),
+        "ttft_p95_ms": percentile(ttfts, 0.95),
+        "ttft_min_ms": min(ttfts),
+        "total_median_ms": statistics.median(r.stats.total_s * 1000 for r in runs),
+        "tokens_median": statistics.median(r.stats.tokens for r in runs),
+        "tokens_per_s_median": statistics.median(r.stats.tokens_per_s for r in runs),
+        "prompt_tokens": runs[0].stats.prompt_tokens,
+        "reused_prefix_tokens": runs[0].stats.reused_prefix_tokens,
+    }
 
 
 def main() -> int:
@@ -28,6 +110,10 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--budget", type=int, default=24)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--model", choices=sorted(MODELS), default="gemma3-270m")
+    parser.add_argument(
+        "--dtypes", default="float32,bfloat16", help="comma-separated; the first is the target"
+    )
     parser.add_argument("--tokenizer", type=Path, default=TOKENIZER)
     parser.add_argument("--json")
     args = parser.parse_args()
@@ -37,112 +123,87 @@ def main() -> int:
             file=sys.stderr,
         )
         return 2
+    dtypes = [d.strip() for d in args.dtypes.split(",") if d.strip()]
+    if not dtypes or any(d not in ("float32", "bfloat16") for d in dtypes):
+        print(f"--dtypes {args.dtypes!r}: use float32 and/or bfloat16", file=sys.stderr)
+        return 2
 
-    import numpy as np
     import torch
 
-    from iros.reasoner.backends import VLMBackend
     from iros.reasoner.loading import LoadedVLM
-    from iros.reasoner.random_model import (
-        gemma3_processor,
-        junction_think_request,
-        random_gemma3,
-        tiny_gemma3_config,
-    )
-    from iros.shared.config import ReasonerSettings
-    from iros.shared.messages import ThinkRequest
+    from iros.reasoner.random_model import gemma3_processor, random_gemma3
 
     torch.set_num_threads(args.threads)
-    image_size, tokens_per_image = 64, 16
-    config = tiny_gemma3_config(layers=6, hidden=512, heads=4, kv_heads=2, head_dim=128)
-    config.vision_config.image_size = image_size
-    config.vision_config.patch_size = 8
-    config.mm_tokens_per_image = tokens_per_image
-    model = random_gemma3(config)
-    processor = gemma3_processor(args.tokenizer, image_size=image_size, tokens_per_image=tokens_per_image)
-    loaded = LoadedVLM(
-        model=model, processor=processor, directory=args.tokenizer, device="cpu", dtype="float32"
-    )
+    started = time.perf_counter()
+    model = random_gemma3(build_config(args.model))
+    processor = gemma3_processor(args.tokenizer, image_size=IMAGE_SIZE, tokens_per_image=TOKENS_PER_IMAGE)
+    print(f"model built in {time.perf_counter() - started:.1f} s", file=sys.stderr, flush=True)
 
-    rng = np.random.default_rng(0)
-
-    def request(i: int) -> ThinkRequest:
-        return junction_think_request(i, rng, width=320, height=240)
-
-    modes = {"cold": False, "reused": True}
-    backends = {
-        mode: VLMBackend(
-            ReasonerSettings(backend="gemma3", token_budget=args.budget, prefix_cache=reuse), loaded
+    by_dtype: dict[str, Any] = {}
+    for dtype in dtypes:
+        model = model.to(getattr(torch, dtype))
+        loaded = LoadedVLM(
+            model=model, processor=processor, directory=args.tokenizer, device="cpu", dtype=dtype
         )
-        for mode, reuse in modes.items()
-    }
-    for backend in backends.values():
-        backend.think_result(request(0))  # warm-up (and, when reusing, the trip's one prefill)
-    results: dict[str, list[Any]] = {mode: [] for mode in modes}
-    order = list(modes)
-    for i in range(args.repeats):
-        # Interleaved, the order alternating (ABBA), so that load from other processes (and
-        # whatever the previous think left in the caches) hits both alike; both modes think on
-        # the same request.
-        for mode in order if i % 2 == 0 else order[::-1]:
-            results[mode].append(backends[mode].think_result(request(i + 1)))
-    # Each cold think and the reused one next to it saw about the same load: the median of
-    # these paired ratios moves less with load drifting over the run than a ratio of medians.
-    pairs = zip(results["cold"], results["reused"], strict=True)
-    paired = [c.stats.ttft_s / r.stats.ttft_s for c, r in pairs]
-    rows = []
-    ttft: dict[str, float] = {}
-    for mode, runs in results.items():
-        t = statistics.median(r.stats.ttft_s for r in runs)
-        ttft[mode] = t
-        s = runs[0].stats
-        rows.append(
-            f"| {mode} | {s.prompt_tokens} | {s.reused_prefix_tokens} | {t * 1000:.1f} | "
-            f"{min(r.stats.ttft_s for r in runs) * 1000:.1f} | "
-            f"{statistics.median(r.stats.total_s for r in runs) * 1000:.1f} | "
-            f"{statistics.median(r.stats.tokens for r in runs):.0f} | "
-            f"{statistics.median(r.stats.tokens_per_s for r in runs):.1f} |"
-        )
+        run = measure(loaded, args.repeats, args.budget)
+        by_dtype[dtype] = {
+            "summary": {mode: summarise(runs) for mode, runs in run["results"].items()},
+            "ttft_ratio_median": statistics.median(run["paired"]),
+            "ttft_ratios_paired": run["paired"],
+        }
+        s = by_dtype[dtype]["summary"]
+        by_dtype[dtype]["ttft_ratio_of_medians"] = s["cold"]["ttft_median_ms"] / s["reused"]["ttft_median_ms"]
+
     print(
-        f"Additional Thinking on a random Gemma3 (6 layers, hidden 512, real 262k vocabulary), "
-        f"CPU x{args.threads} thread, budget {args.budget}, median of {args.repeats}\n"
+        f"Additional Thinking on a random Gemma3 ({MODELS[args.model]}, real 262k vocabulary, "
+        f"{TOKENS_PER_IMAGE} tokens per image), CPU x{args.threads} thread, budget {args.budget}, "
+        f"median of {args.repeats}\n"
     )
-    header = ("prefix", "prompt tokens", "reused tokens", "TTFT ms (median)", "TTFT ms (min)", "total ms")
+    header = (
+        "dtype",
+        "prefix",
+        "prompt tokens",
+        "reused tokens",
+        "TTFT ms (median)",
+        "TTFT ms (min)",
+        "total ms",
+    )
     print("| " + " | ".join(header) + " | tokens | tokens/s |")
-    print("|---|---|---|---|---|---|---|---|")
-    print("\n".join(rows))
-    print(
-        f"\nTTFT ratio cold / reused: {statistics.median(paired):.2f}x, median of {len(paired)} interleaved "
-        f"pairs (ratio of the medians {ttft['cold'] / ttft['reused']:.2f}x; target >= 3x)"
-    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for dtype, res in by_dtype.items():
+        for mode, s in res["summary"].items():
+            print(
+                f"| {dtype} | {mode} | {s['prompt_tokens']} | {s['reused_prefix_tokens']} | "
+                f"{s['ttft_median_ms']:.1f} | {s['ttft_min_ms']:.1f} | {s['total_median_ms']:.1f} | "
+                f"{s['tokens_median']:.0f} | {s['tokens_per_s_median']:.1f} |"
+            )
+    for dtype, res in by_dtype.items():
+        print(
+            f"\n{dtype}: TTFT ratio cold / reused {res['ttft_ratio_median']:.2f}x, median of "
+            f"{len(res['ttft_ratios_paired'])} interleaved pairs (ratio of the medians "
+            f"{res['ttft_ratio_of_medians']:.2f}x; target >= 3x, float32)"
+        )
     if args.json:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from common import machine, percentile, write_json
+        from common import machine, write_json
 
-        summary = {}
-        for mode, runs in results.items():
-            ttfts = [r.stats.ttft_s * 1000 for r in runs]
-            summary[mode] = {
-                "ttft_median_ms": statistics.median(ttfts),
-                "ttft_p95_ms": percentile(ttfts, 0.95),
-                "ttft_min_ms": min(ttfts),
-                "total_median_ms": statistics.median(r.stats.total_s * 1000 for r in runs),
-                "tokens_median": statistics.median(r.stats.tokens for r in runs),
-                "tokens_per_s_median": statistics.median(r.stats.tokens_per_s for r in runs),
-                "prompt_tokens": runs[0].stats.prompt_tokens,
-                "reused_prefix_tokens": runs[0].stats.reused_prefix_tokens,
-            }
+        first = by_dtype[dtypes[0]]
         write_json(
             args.json,
             {
                 "machine": machine(),
+                "model": args.model,
+                "model_description": MODELS[args.model],
                 "threads": args.threads,
                 "budget": args.budget,
                 "repeats": args.repeats,
-                "summary": summary,
-                "ttft_ratio_median": statistics.median(paired),
-                "ttft_ratio_of_medians": ttft["cold"] / ttft["reused"],
-                "ttft_ratios_paired": paired,
+                "dtype": dtypes[0],
+                # the target's figures at the top level (the report reads these)
+                "summary": first["summary"],
+                "ttft_ratio_median": first["ttft_ratio_median"],
+                "ttft_ratio_of_medians": first["ttft_ratio_of_medians"],
+                "ttft_ratios_paired": first["ttft_ratios_paired"],
+                "by_dtype": by_dtype,
             },
         )
     return 0

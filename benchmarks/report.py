@@ -252,15 +252,19 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
         "- **What was made faster.** The codec packs the frozen models' fields straight into msgpack "
         "(no `model_dump()` dict tree first; byte-identical output, checked by "
         "tests/benchmarks/test_codec_equivalence.py): see the codec before/after table in the bus "
-        "section. Validation keeps the received JPEG `bytes` objects as they are (no copy). Key "
-        "frames batch the three cameras in one forward pass (`perception.batch_cameras`); "
-        "`optimized` also reads text only inside the segmentation's signboard/poster regions "
+        "section. Validation keeps the received JPEG `bytes` objects as they are (no copy). The KFC "
+        "gate decodes each JPEG at libjpeg's 1/4 (the descriptor looks at 112x112; the exact size "
+        "still comes from the JPEG header), runs the 112-pixel descriptor on the three cameras "
+        "stacked (one OpenCV call per step), compares all cameras in one pass and decodes the "
+        "cameras concurrently: see the before/now column of the KFC table. Key frames batch the "
+        "three cameras in one forward pass (`perception.batch_cameras`), take SegFormer's argmax at "
+        "its 1/4 output and enlarge the labels (`perception.segmentation_upsample: labels`; naive "
+        "upsamples 150 logit planes first, as transformers' post-processing does); `optimized` also "
+        "reads text only inside the segmentation's signboard/poster regions "
         "(`perception.ocr_regions: segmentation`, OCR || vanishing points + zones), "
         "`optimized-full` is the defaults (segmentation || whole-image OCR, "
-        "`perception.parallel_stages`). The offline KFC descriptor is one vectorised pass over "
-        "the three cameras (same descriptors, checked by "
-        "tests/perception/test_descriptor_equivalence.py). System Two reuses the KV cache of its "
-        "static prefix (`reasoner.prefix_cache`).",
+        "`perception.parallel_stages`). System Two reuses the KV cache of its static prefix "
+        "(`reasoner.prefix_cache`).",
     ]
     by_name = {t.name.split(" (")[0]: t for t in items}
     bus = by_name.get("bus overhead for a FrameSet")
@@ -289,19 +293,20 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
         key=lambda v: v["gate"]["median_ms"],
         default=None,
     )
-    if kfc is not None and kfc.passed is False and slow is not None:
+    if kfc is not None and slow is not None:
+        verdict = "PASS" if kfc.passed else "FAIL"
         out.append(
-            f"- **KFC gate: FAIL at {kfc.measured:.0%} of the 33.3 ms period.** Almost all of it is "
-            f"the offline `patch_descriptor` encoder: {slow['encoder']['median_ms']:.1f} ms for three "
-            f"cameras ({slow['encoder']['median_ms'] / 3:.1f} ms each: NumPy histograms built from "
-            "[224, 224, K] per-pixel temporaries, partly float64); the compare itself takes "
-            f"{slow['compare']['median_ms']:.1f} ms ({slow['compare']['median_ms'] / FRAME_PERIOD_MS:.0%} "
-            f"of the period) and JPEG decoding {slow['jpeg_decode']['median_ms']:.1f} ms. The "
-            "descriptor is already one vectorised pass (bincounts over lookup tables); about 3 ms "
-            "of it is cv2.resize (INTER_AREA, 640x480 -> 224x224, kept so the descriptor stays the "
-            "same). JPEG decoding, the black-frame check, that resize and the compare alone exceed "
-            "10 % of the period on this 2-core machine; a smaller decode (libjpeg's DCT scaling) "
-            "would change the descriptor and so the KFC decisions.",
+            f"- **KFC gate: {verdict} at {kfc.measured:.0%} of the 33.3 ms period** (p50; p95 "
+            f"{slow['fraction_of_period_p95']:.0%}). At 640x480 it is JPEG decoding at 1/4 "
+            f"({slow['jpeg_decode']['median_ms']:.1f} ms for three cameras, one after the other; "
+            "libjpeg still entropy-decodes every coefficient, the floor of any gate on JPEG input), "
+            f"the descriptor ({slow['encoder']['median_ms']:.1f} ms) and the compare "
+            f"({slow['compare']['median_ms']:.2f} ms). Before (full-size decode, 224-pixel "
+            f"descriptor, camera pairs compared one by one) the same frames took "
+            f"{slow['before']['median_ms']:.1f} ms: {slow['before_over_gate']:.1f}x. The 112-pixel "
+            "descriptor and the reduced decode change the scores a little (KFC keys on a simulator "
+            "drive within one frame of the 224-pixel descriptor's); docs/results.md was regenerated "
+            "with them. A loaded machine moves the p50 past 10 %: the margin is ~1 ms.",
         )
     summary = _get(results.get("perception"), "summary") or {}
     for t in items:
@@ -315,26 +320,39 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
                 "shared with other work, batching three cameras buys little (each forward pass is "
                 "already compute-bound) and two concurrent stages compete for the same two cores; the "
                 "gain the design counts on is a GPU's (batched kernels, concurrent streams). OCR in "
-                "text regions removes most of the OCR time; what is left is SigLIP and SegFormer "
-                "(about 40 % of SegFormer's time is upsampling 150 class logits to 640x480 before the "
-                "argmax), which naive and optimized share. Half precision does not apply on this CPU."
+                "text regions removes most of the OCR time and the label upsampling most of "
+                "SegFormer's post-processing; what is left is SigLIP and SegFormer's forward passes, "
+                "which naive and optimized share."
             )
     reuse = by_name.get("prefix reuse: time to first token on repeated thinks")
     cold = _get(results.get("reasoner"), "summary", "cold")
-    if reuse is not None and reuse.passed is False and cold:
-        prompt, reused = cold["prompt_tokens"], _get(results.get("reasoner"), "summary", "reused")
+    reasoner = results.get("reasoner") or {}
+    if reuse is not None and cold:
+        prompt, reused = cold["prompt_tokens"], _get(reasoner, "summary", "reused")
         kept = reused["reused_prefix_tokens"] if reused else 0
         bound = prompt / max(prompt - kept, 1)
+        verdict = "PASS" if reuse.passed else "FAIL"
+        bf16 = _get(reasoner, "by_dtype", "bfloat16")
+        half = ""
+        if bf16:
+            b = bf16["summary"]
+            half = (
+                f" In bfloat16 (this CPU has AMX bf16 units) the same thinks take "
+                f"{b['cold']['ttft_median_ms']:.0f} ms cold and {b['reused']['ttft_median_ms']:.0f} ms "
+                f"reused ({bf16['ttft_ratio_median']:.2f}x): half precision is the bigger win here."
+            )
         out.append(
-            f"- **Prefix reuse: FAIL at {reuse.measured:.2f}x.** A reused think still prefills its "
-            f"own suffix, {prompt - kept:.0f} of the {prompt:.0f} prompt tokens (three new camera "
-            "images through the vision tower, their image tokens and the scene text), and copies "
-            f"the cached {kept:.0f}-token prefix; by token count alone the ratio is bounded near "
-            f"{bound:.1f}x on this small model, and the long cold prefill suffers more from load "
-            "than the short reused one, so the ratio moves with load. About 60 ms of every time to "
-            "first token is the final projection onto Gemma3's real 262k vocabulary, large only "
-            "because this benchmark model is tiny (hidden 512): it costs cold and reused alike. "
-            "Without it cold is about 3.4x reused; feeding the model less is not an option."
+            f"- **Prefix reuse: {verdict} at {reuse.measured:.2f}x** on "
+            f"{reasoner.get('model_description', 'the benchmark model')}, float32. A reused think "
+            f"still prefills its own suffix, {prompt - kept:.0f} of the {prompt:.0f} prompt tokens "
+            "(three camera images through the vision tower, their image tokens, the scene text), so "
+            f"by token count the ratio is bounded near {bound:.1f}x. The model is the smallest "
+            "released Gemma3's text tower because its time goes where the real model's goes, into "
+            "the layers; the earlier hidden-512 6-layer toy (`--model toy`) spent half of a reused "
+            "prefill in the 262k-vocabulary projection that cold and reused share, and measured "
+            "2.6x. The ratio belongs to this prompt: Gemma3-4B encodes an image as 256 tokens, not "
+            "16, so its per-think suffix (three images, ~800 tokens) outweighs the ~430-token prefix "
+            "and reuse saves about a third of its prefill, not two thirds." + half
         )
     gpu = results.get("gpu_reasoner_4b")
     if gpu is None:

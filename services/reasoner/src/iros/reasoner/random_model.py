@@ -50,6 +50,32 @@ def gemma3_4b_config_kwargs() -> dict[str, Any]:
     }
 
 
+def gemma3_270m_text_kwargs() -> dict[str, Any]:
+    """The text tower of google/gemma-3-270m (its config.json): the smallest released Gemma3,
+    18 layers of hidden 640 under the same 262k vocabulary. On a CPU it has the real models'
+    proportions where the toy configs do not: most of a prefill is in the layers, not in the
+    vocabulary projection (a hidden-512 6-layer toy spends half its reused prefill there)."""
+    layers = 18
+    return {
+        "vocab_size": 262208,
+        "hidden_size": 640,
+        "intermediate_size": 2048,
+        "num_hidden_layers": layers,
+        "num_attention_heads": 4,
+        "num_key_value_heads": 1,
+        "head_dim": 256,
+        "query_pre_attn_scalar": 256,
+        "sliding_window": 512,
+        # five sliding-window layers, then one global one (sliding_window_pattern 6)
+        "layer_types": ["full_attention" if (i + 1) % 6 == 0 else "sliding_attention" for i in range(layers)],
+        "max_position_embeddings": 32768,
+        "rope_parameters": {
+            "full_attention": {"rope_type": "default", "rope_theta": 1000000.0},
+            "sliding_attention": {"rope_type": "default", "rope_theta": 10000.0},
+        },
+    }
+
+
 def tiny_gemma3_config(
     vocab_size: int = 262208,
     *,
