@@ -15,6 +15,9 @@ is not installed), every frame set forced to be a key frame.
                     (perception.ocr_regions: segmentation), OCR || vanishing points + zones
     optimized-full: batched cameras, labels enlarged, segmentation || OCR of the whole images
                     on two threads (the defaults: what perception does without ocr_regions)
+    optimized-fp32: optimized, but float32 models: optimized and optimized-full run SigLIP and
+                    SegFormer in bfloat16 where the CPU computes it natively (AMX/AVX512-BF16;
+                    the robot's GPU config runs them in float16), else float32 too
 
 All configurations share the models and are interleaved key frame by key frame.
 
@@ -65,7 +68,19 @@ def frame_sets(n: int) -> list[FrameSet]:
         return [frame_set(junction(), 1.0 + 2.0 * i, seq=i, width=640, height=480) for i in range(n)]
 
 
-def build_models():  # -> encoder, {segmentation_upsample: segmenter}, doctr, rapidocr
+def half_dtype() -> str:
+    """bfloat16 where this CPU computes it natively (AMX / AVX512-BF16), else float32: the
+    "half precision where the device supports it" of the optimized paths (the robot's GPU
+    config, deploy/config/robot.yaml, runs SigLIP and SegFormer in float16)."""
+    import torch
+
+    native = getattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", None)
+    return "bfloat16" if native is not None and native() else "float32"
+
+
+def build_models():  # -> {dtype: encoder}, {(segmentation_upsample, dtype): segmenter}, doctr, rapidocr
+    import copy
+
     import torch
     from transformers import (
         SegformerConfig,
@@ -83,18 +98,20 @@ def build_models():  # -> encoder, {segmentation_upsample: segmenter}, doctr, ra
     torch.manual_seed(0)
     torch.set_grad_enabled(False)
     siglip = SiglipVisionModel(SiglipVisionConfig()).eval()  # the base patch16-224 defaults
-    encoder = SiglipEncoder(siglip, SiglipImageProcessor(), None, "cpu", torch.float32)
     segformer = SegformerForSemanticSegmentation(SegformerConfig(num_labels=150)).eval()  # b0 defaults
     processor = SegformerImageProcessor(size={"height": 512, "width": 512})
-    # One model, both ways to bring its masks to image size (perception.segmentation_upsample).
-    segmenters = {
-        upsample: SimMasksAfterSegformer(
-            SegformerSegmenter(segformer, processor, "cpu", torch.float32, upsample)
-        )
-        for upsample in ("logits", "labels")
-    }
+    encoders, segmenters = {}, {}
+    for dtype in sorted({"float32", half_dtype()}):
+        torch_dtype = getattr(torch, dtype)
+        sig = siglip if dtype == "float32" else copy.deepcopy(siglip).to(torch_dtype)
+        seg = segformer if dtype == "float32" else copy.deepcopy(segformer).to(torch_dtype)
+        encoders[dtype] = SiglipEncoder(sig, SiglipImageProcessor(), None, "cpu", torch_dtype)
+        # One model, both ways to bring its masks to image size (perception.segmentation_upsample).
+        for upsample in ("logits", "labels"):
+            segmenter = SegformerSegmenter(seg, processor, "cpu", torch_dtype, upsample)
+            segmenters[(upsample, dtype)] = SimMasksAfterSegformer(segmenter)
     doctr = DoctrReader.build("db_mobilenet_v3_large", "crnn_mobilenet_v3_small", weights=None)
-    return encoder, segmenters, doctr, RapidOcrReader()
+    return encoders, segmenters, doctr, RapidOcrReader()
 
 
 class SimMasksAfterSegformer:
@@ -125,18 +142,21 @@ PAPER_ORIN_MS: dict[str, str] = {  # the paper's Jetson Orin NX 16 GB figures (a
 }
 
 # name -> (ocr, batched cameras + parallel stages, torch intra-op threads, perception.ocr_regions,
-# perception.segmentation_upsample)
-CONFIGS: dict[str, tuple[str, bool, int, str, str]] = {
-    "doctr/naive": ("doctr", False, 2, "full", "logits"),
-    "doctr/optimized": ("doctr", True, 2, "segmentation", "labels"),
-    "doctr/optimized-full": ("doctr", True, 2, "full", "labels"),
-    "rapidocr/naive": ("rapidocr", False, 2, "full", "logits"),
-    "rapidocr/optimized": ("rapidocr", True, 2, "segmentation", "labels"),
-    "rapidocr/optimized-full": ("rapidocr", True, 2, "full", "labels"),
+# perception.segmentation_upsample, model dtype: "half" = half_dtype())
+CONFIGS: dict[str, tuple[str, bool, int, str, str, str]] = {
+    "doctr/naive": ("doctr", False, 2, "full", "logits", "float32"),
+    "doctr/optimized": ("doctr", True, 2, "segmentation", "labels", "half"),
+    "doctr/optimized-fp32": ("doctr", True, 2, "segmentation", "labels", "float32"),
+    "doctr/optimized-full": ("doctr", True, 2, "full", "labels", "half"),
+    "rapidocr/naive": ("rapidocr", False, 2, "full", "logits", "float32"),
+    "rapidocr/optimized": ("rapidocr", True, 2, "segmentation", "labels", "half"),
+    "rapidocr/optimized-fp32": ("rapidocr", True, 2, "segmentation", "labels", "float32"),
+    "rapidocr/optimized-full": ("rapidocr", True, 2, "full", "labels", "half"),
 }
 VARIANTS: dict[str, str] = {
-    "optimized": "batched cameras, labels enlarged, OCR in segmentation regions || zones",
-    "optimized-full": "batched cameras, labels enlarged, segmentation || whole-image OCR",
+    "optimized": "batched cameras, bf16 where native, labels enlarged, OCR in segmentation regions || zones",
+    "optimized-fp32": "optimized in float32",
+    "optimized-full": "batched cameras, bf16 where native, labels enlarged, segmentation || whole-image OCR",
 }
 
 
@@ -178,13 +198,15 @@ def main() -> int:
     from iros.shared.config.perception import PerceptionSettings
 
     t0 = time.perf_counter()
-    encoder, segmenters, doctr, rapid = build_models()
+    encoders, segmenters, doctr, rapid = build_models()
+    half = half_dtype()
     readers = {"doctr": doctr, "rapidocr": rapid}
     frames = frame_sets(4)
     default_threads = torch.get_num_threads()
     print(f"models built in {time.perf_counter() - t0:.1f} s; {machine()}", flush=True)
     pipelines = {}
-    for name, (ocr_name, fast, _threads, regions, upsample) in CONFIGS.items():
+    for name, (ocr_name, fast, _threads, regions, upsample, dtype) in CONFIGS.items():
+        dtype = half if dtype == "half" else dtype
         settings = PerceptionSettings(
             batch_cameras=fast,
             parallel_stages=fast,
@@ -194,7 +216,7 @@ def main() -> int:
             segmentation_upsample=upsample,
         )
         pipelines[name] = Perception(
-            encoder, segmenters[upsample], readers[ocr_name], settings, time.perf_counter
+            encoders[dtype], segmenters[(upsample, dtype)], readers[ocr_name], settings, time.perf_counter
         )
     results: dict[str, dict[str, list[float]]] = {name: {s: [] for s in STAGES} for name in CONFIGS}
     order = list(CONFIGS)
@@ -246,6 +268,7 @@ def main() -> int:
             "machine": machine(),
             "reps": args.reps,
             "torch_threads_default": default_threads,
+            "half_dtype": half,
             "configs": {k: list(v) for k, v in CONFIGS.items()},
             "paper_orin_ms": PAPER_ORIN_MS,
             "summary": summary,
