@@ -314,10 +314,24 @@ def codec_costs(reps: int = 200) -> dict:
             t = time.perf_counter()
             decode(payload, KINDS[kind])
             dec.append(time.perf_counter() - t)
+        # The same calls after 2 ms asleep, as on the bus between frames: caches and branch
+        # predictors have gone cold, which is what a message in flight meets.
+        idle_enc, idle_dec = [], []
+        for _ in range(max(reps // 2, 1)):
+            time.sleep(0.002)
+            t = time.perf_counter()
+            encode(message)
+            idle_enc.append(time.perf_counter() - t)
+            time.sleep(0.002)
+            t = time.perf_counter()
+            decode(payload, KINDS[kind])
+            idle_dec.append(time.perf_counter() - t)
         out[kind] = {
             "encode": summary_ms(enc),
             "encode_before": summary_ms(before),
             "decode": summary_ms(dec),
+            "encode_after_idle": summary_ms(idle_enc),
+            "decode_after_idle": summary_ms(idle_dec),
         }
     return out
 
@@ -356,13 +370,21 @@ def report(results: dict) -> str:
     crows = [
         [k, c[k]["encode_before"]["median_ms"] * 1e3, c[k]["encode"]["median_ms"] * 1e3,
          f"{c[k]['encode_before']['median_ms'] / c[k]['encode']['median_ms']:.2f}x",
-         c[k]["decode"]["median_ms"] * 1e3]
+         c[k]["decode"]["median_ms"] * 1e3, c[k]["encode_after_idle"]["median_ms"] * 1e3,
+         c[k]["decode_after_idle"]["median_ms"] * 1e3]
         for k in KINDS
     ]  # fmt: skip
-    lines.append("Codec per message, in process, hot caches (encode before = model_dump() then msgpack)\n")
     lines.append(
-        markdown_table(["message", "encode before µs", "encode now µs", "before / now", "decode µs"], crows)
+        "Codec per message, in process: hot (back to back; encode before = model_dump() then msgpack) "
+        "and after 2 ms asleep (cold caches, what a message on the bus meets)\n"
     )
+    lines.append(
+        markdown_table(
+            ["message", "encode before µs", "encode now µs", "before / now", "decode µs",
+             "encode after idle µs", "decode after idle µs"],
+            crows,
+        )
+    )  # fmt: skip
     return "\n".join(lines)
 
 

@@ -276,6 +276,19 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
     if bus is not None and bus.passed is False and frames:
         hop = frames["raw+hop"]["median_ms"] - frames["raw"]["median_ms"]
         codec = frames["raw+codec"]["median_ms"] - frames["raw"]["median_ms"]
+        codec_costs = _get(results.get("bus"), "results", "codec", "frame_set") or {}
+        cold = ""
+        if "decode_after_idle" in codec_costs:
+            us = {k: v["median_ms"] * 1000 for k, v in codec_costs.items()}
+            cold = (
+                f" Most of the codec's share is cold caches, not bytes: in process, a FrameSet "
+                f"decodes in {us['decode']:.0f} µs back to back but {us['decode_after_idle']:.0f} µs "
+                f"after 2 ms asleep (encode {us['encode']:.0f} vs {us['encode_after_idle']:.0f} µs), "
+                "and a 183-byte Decision pays about the same as a 130 KB FrameSet. A message on the "
+                "bus always meets cold caches; fewer instructions per message (a typed msgpack "
+                "decoder such as msgspec instead of msgpack + pydantic) is the way down, a design "
+                "change of the message layer, not made here."
+            )
         out.append(
             f"- **Bus: FAIL at {bus.measured:.2f}x.** Raw Zenoh moves a 130 KB FrameSet one way in "
             f"{frames['raw']['median_ms'] * 1000:.0f} µs here, so 1.3x leaves "
@@ -285,10 +298,8 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
             f"validation, no runtime) adds {codec * 1000:.0f} µs; the whole runtime adds "
             f"{(frames['ours']['median_ms'] - frames['raw']['median_ms']) * 1000:.0f} µs. Validating "
             "every received message is the design contract (DESIGN.md: reject, count, never crash), "
-            "so the remaining cost is honest: it is the price of a validated, typed bus. The ratio "
-            "is larger on an idle machine (raw Zenoh's latency shrinks more than our fixed "
-            "per-message CPU cost) and smaller under load. In absolute terms it is well under 1 % "
-            "of the 200 ms frame period at 5 Hz.",
+            "so the remaining cost is the price of a validated, typed bus." + cold + " In absolute "
+            "terms it is under 1 % of the 100 ms frame period at 10 Hz.",
         )
     kfc = by_name.get("KFC gate per frame set / 30 fps period")
     kfc_data = results.get("kfc") or {}

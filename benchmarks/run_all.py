@@ -74,9 +74,11 @@ BENCHES: tuple[Bench, ...] = (
         180,
     ),
     Bench(
-        "reasoner", "System Two on CPU: small Gemma3, prefix reuse", "bench_reasoner.py",
-        {"full": ["--repeats", "11"], "quick": ["--repeats", "2"], "smoke": ["--repeats", "1"]},
-        240,
+        "reasoner", "System Two on CPU: Gemma3-270M text tower, prefix reuse, float32 + bfloat16",
+        "bench_reasoner.py",
+        {"full": ["--repeats", "9"], "quick": ["--repeats", "2", "--dtypes", "float32"],
+         "smoke": ["--repeats", "1", "--budget", "8", "--dtypes", "float32"]},
+        360,
     ),
     Bench(
         "gpu_reasoner_4b", "System Two on GPU: Gemma3-4B architecture, bf16, budget 150",

@@ -46,6 +46,9 @@ def _kfc(gate_ms: float) -> dict[str, Any]:
         "encoder": {"median_ms": gate_ms * 0.8},
         "jpeg_decode": {"median_ms": gate_ms * 0.1},
         "fraction_of_period_median": gate_ms / report.FRAME_PERIOD_MS,
+        "fraction_of_period_p95": 2 * gate_ms / report.FRAME_PERIOD_MS,
+        "before": {"median_ms": gate_ms * 3},
+        "before_over_gate": 3.0,
     }
     return {"320x240": entry | {"gate": {"median_ms": gate_ms / 2, "p95_ms": gate_ms}}, "640x480": entry}
 
