@@ -313,8 +313,9 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
         out.append(
             f"- **KFC gate: {verdict} at {kfc.measured:.0%} of the 33.3 ms period** (p50; p95 "
             f"{slow['fraction_of_period_p95']:.0%}). At 640x480 it is JPEG decoding at 1/4 "
-            f"({slow['jpeg_decode']['median_ms']:.1f} ms for three cameras, one after the other; "
-            "libjpeg still entropy-decodes every coefficient, the floor of any gate on JPEG input), "
+            f"({slow['jpeg_decode']['median_ms']:.1f} ms for three cameras one after the other in the "
+            "breakdown; the gate decodes them concurrently, `perception.parallel_stages`; libjpeg "
+            "still entropy-decodes every coefficient, the floor of any gate on JPEG input), "
             f"the descriptor ({slow['encoder']['median_ms']:.1f} ms) and the compare "
             f"({slow['compare']['median_ms']:.2f} ms). Before (full-size decode, 224-pixel "
             f"descriptor, camera pairs compared one by one) the same frames took "
