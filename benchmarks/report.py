@@ -289,6 +289,14 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
                 "decoder such as msgspec instead of msgpack + pydantic) is the way down, a design "
                 "change of the message layer, not made here."
             )
+        runtime_us = (frames["ours"]["median_ms"] - frames["raw+codec"]["median_ms"]) * 1000
+        allowance_us = frames["raw"]["median_ms"] * 300
+        cold += (
+            f" Even a free codec would not reach 1.3x by much: the runtime's own share (ours minus "
+            f"raw+codec: the queue hop and its bookkeeping) is {runtime_us:.0f} µs of the "
+            f"{allowance_us:.0f} µs allowance, which leaves {allowance_us - runtime_us:.0f} µs to "
+            "encode, unpack (three JPEGs copied out of the payload) and validate a 130 KB message."
+        )
         out.append(
             f"- **Bus: FAIL at {bus.measured:.2f}x.** Raw Zenoh moves a 130 KB FrameSet one way in "
             f"{frames['raw']['median_ms'] * 1000:.0f} µs here, so 1.3x leaves "
