@@ -104,7 +104,7 @@ def _rendered_images() -> list[np.ndarray]:
 @pytest.mark.unit
 @pytest.mark.parametrize("grid", [14, 7, 16])
 def test_the_batched_encoder_matches_the_per_pixel_original(grid: int) -> None:
-    enc = PatchDescriptorEncoder(grid=grid)
+    enc = PatchDescriptorEncoder(grid=grid, size=grid * 6)
     images = _rendered_images()
     _assert_same(enc.encode(images), [_reference_encode(enc, i) for i in images])
     _assert_same(enc.encode(images[:1]), [_reference_encode(enc, images[0])])  # cached index, other n

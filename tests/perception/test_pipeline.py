@@ -191,7 +191,7 @@ def test_a_standing_robot_is_re_described_after_the_max_interval_and_a_new_trip_
 
 
 def test_the_gate_decodes_at_reduced_scale_but_checks_the_exact_size() -> None:
-    # At 640x480 the gate reads the JPEG at 1/4 (160x120 >= the descriptor's 112): a
+    # At 640x480 the gate reads the JPEG at 1/4 (160x120 >= the descriptor's 84): a
     # 637x480 image decodes to the same 160x120, so only the header can tell it from 640x480.
     perception = _perception()
     frames = frame_set(straight_corridor(), 1.0, cameras=("front", "right"), width=640, height=480)

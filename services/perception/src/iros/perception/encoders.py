@@ -57,7 +57,7 @@ INTENSITY_LEVELS = 64  # grey levels the descriptor's intensity histogram tells 
 
 def shrink(image: np.ndarray, size: int) -> np.ndarray:
     """``image`` resized to size x size: area averaging from 2x and more (no aliasing),
-    bilinear below that (what the gate's 1/4 JPEG decode leaves: 160x120 -> 112, 4x cheaper)."""
+    bilinear below that (what the gate's 1/4 JPEG decode leaves: 160x120 -> 84, 4x cheaper)."""
     h, w = image.shape[:2]
     area = min(h, w) >= 2 * size
     return cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA if area else cv2.INTER_LINEAR)
@@ -88,7 +88,7 @@ class PatchDescriptorEncoder:
     def __init__(
         self,
         grid: int = 14,
-        size: int = 112,
+        size: int = 84,
         orientation_bins: int = 8,
         intensity_bins: int = 8,
         hue_bins: int = 6,
@@ -123,7 +123,7 @@ class PatchDescriptorEncoder:
         # (image, cell, bin) index, not sums of per-pixel one-hot [size, size, K] arrays.
         n, g, size = len(images), self.grid, self.size
         # The cameras stacked as one tall image: colour conversions are per pixel, so one
-        # OpenCV call converts all three (per-call overhead is most of the cost at 112x112).
+        # OpenCV call converts all three (per-call overhead is most of the cost at 84x84).
         tall = np.concatenate([shrink(i, size) for i in images], axis=0)  # [n * size, size, 3]
         gray = cv2.cvtColor(tall, cv2.COLOR_RGB2GRAY).reshape(n, size, size)
         hue_level, sat_level, _ = cv2.split(cv2.cvtColor(tall, cv2.COLOR_RGB2HSV_FULL))
@@ -328,7 +328,7 @@ class SiglipEncoder:
         return float(1.0 / (1.0 + np.exp(-(scale * cos + bias))))
 
 
-def load_encoder(kind: str, ref: ModelRef, *, grid: int = 14, size: int = 112) -> ImageEncoder:
+def load_encoder(kind: str, ref: ModelRef, *, grid: int = 14, size: int = 84) -> ImageEncoder:
     if kind == "patch_descriptor":
         return PatchDescriptorEncoder(grid=grid, size=size)
     if kind == "siglip":

@@ -1,7 +1,7 @@
 """System One's per-frame-set perception: FrameSet -> GateScore (+ SceneDescription on key frames).
 
 Every frame set: decode and check the cameras at the encoder's scale (libjpeg's reduced
-decode: a 640x480 JPEG read at 1/4 for the 112-pixel descriptor), encode them (three cameras
+decode: a 640x480 JPEG read at 1/4 for the 84-pixel descriptor), encode them (three cameras
 in one batch), Key Frame Compare against the last key frame. On a key frame only: the full-
 resolution decode, then segmentation and OCR
 run concurrently (two worker threads; both release the GIL in torch/onnxruntime), then
@@ -124,12 +124,11 @@ class Perception:
             if camera is None:
                 out.notes.append(f"{name} camera missing from the frame set")
                 out.problems.append("missing_camera")
-        if self.settings.parallel_stages and len(cameras) > 1:
-            futures = [self._pool.submit(self._gate_image, c) for _, c in cameras[1:]]
-            checked = [self._gate_image(cameras[0][1]), *(f.result() for f in futures)]
-        else:
-            checked = [self._gate_image(c) for _, c in cameras]
-        for (name, camera), (rgb, note, problem) in zip(cameras, checked, strict=True):
+        # One after the other: decoding on the pool's threads won ~10 % alone but lost under a
+        # frame burst (fewer frame sets processed) and grew RSS by ~60 MiB (a malloc arena per
+        # thread), measured on 2 cores with tests/reliability/test_load.py.
+        for name, camera in cameras:
+            rgb, note, problem = self._gate_image(camera)
             if rgb is None:
                 out.notes.append(f"{name} camera: {note}")
                 out.problems.append(problem)
