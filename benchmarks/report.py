@@ -330,7 +330,9 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
             f"{slow['before']['median_ms']:.1f} ms: {slow['before_over_gate']:.1f}x. The 84-pixel "
             "descriptor and the reduced decode change the scores a little (KFC keys on a simulator "
             "drive within one frame of the 224-pixel descriptor's); docs/results.md was regenerated "
-            "with them. A loaded machine moves the p50 past 10 %: the margin is ~1 ms.",
+            "with them. The margin to 10 % is "
+            f"{FRAME_PERIOD_MS * 0.1 - slow['gate']['median_ms']:.1f} ms: load from other work on this "
+            "2-core machine (load average 2) moved the p50 by about that much.",
         )
     summary = _get(results.get("perception"), "summary") or {}
     for t in items:
