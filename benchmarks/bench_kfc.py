@@ -46,7 +46,9 @@ def corridor_frames(n: int, width: int, height: int) -> list[FrameSet]:
     return frames
 
 
-def measure(frames: list[FrameSet], reps: int) -> dict[str, object]:
+def measure(runs: dict[str, list[FrameSet]], reps: int) -> dict[str, dict[str, object]]:
+    """Every measurement for every resolution, interleaved frame set by frame set (the
+    resolutions alternate), so that load from other work hits them alike."""
     from iros.perception.encoders import PatchDescriptorEncoder
     from iros.perception.kfc import compare, patch_similarity
     from iros.perception.loading import build_perception
@@ -57,67 +59,78 @@ def measure(frames: list[FrameSet], reps: int) -> dict[str, object]:
         update={"encoder": "patch_descriptor", "segmentation": "sim_labels", "ocr": "none",
                 "kfc_max_interval_s": 0.0}
     )  # fmt: skip
-    perception = build_perception(settings, time.perf_counter)
-    assert isinstance(perception.encoder, PatchDescriptorEncoder)
-    gate_s: list[float] = []
-    keys = 0
+    names = list(runs)
+    n = min(len(f) for f in runs.values())
+    perceptions = {name: build_perception(settings, time.perf_counter) for name in names}
+    before_encoder = PatchDescriptorEncoder(size=224, grid=settings.descriptor_grid)
+    series = ("gate", "jpeg_decode", "encoder", "compare", "before")
+    times: dict[str, dict[str, list[float]]] = {name: {k: [] for k in series} for name in names}
+    keys = dict.fromkeys(names, 0)
     try:
         for r in range(reps):
-            for frame in frames:
-                started = time.perf_counter()
-                at: list[float] = []
-                mark = lambda _gate, at=at: at.append(time.perf_counter())  # noqa: E731
-                result = perception.process(frame, None, on_gate=mark)
-                if r == 0 and frame is frames[0]:
-                    continue  # warm-up
-                if at:
-                    gate_s.append(at[0] - started)
-                keys += bool(result.gate is not None and result.gate.is_key)
-        decode_s, encode_s, compare_s, before_s = [], [], [], []
-        before_encoder = PatchDescriptorEncoder(size=224, grid=settings.descriptor_grid)
-        last = last_before = None
-        for frame in frames:
-            t = time.perf_counter()
-            images = [
-                decode_jpeg(c.data, largest_scale(c.width, c.height, perception.encoder.input_side))
-                for c in frame.cameras
-            ]
-            decode_s.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            encodings = perception.encoder.encode(images)
-            encode_s.append(time.perf_counter() - t)
-            current = {c.camera: e for c, e in zip(frame.cameras, encodings, strict=True)}
-            if last is not None:
+            for i in range(n):
+                for name in names if i % 2 == 0 else names[::-1]:
+                    started = time.perf_counter()
+                    at: list[float] = []
+                    mark = lambda _gate, at=at: at.append(time.perf_counter())  # noqa: E731
+                    result = perceptions[name].process(runs[name][i], None, on_gate=mark)
+                    if r == 0 and i == 0:
+                        continue  # warm-up
+                    if at:
+                        times[name]["gate"].append(at[0] - started)
+                    keys[name] += bool(result.gate is not None and result.gate.is_key)
+        last: dict[str, dict | None] = dict.fromkeys(names)
+        last_before: dict[str, dict | None] = dict.fromkeys(names)
+        for i in range(n):
+            for name in names if i % 2 == 0 else names[::-1]:
+                frame, encoder, t_ = runs[name][i], perceptions[name].encoder, times[name]
                 t = time.perf_counter()
-                compare(current, last, threshold=settings.kfc_threshold, method=settings.kfc_method)
-                compare_s.append(time.perf_counter() - t)
-            last = current
-            # Before: every camera decoded in full, the 224-pixel descriptor, pairs one by one.
-            t = time.perf_counter()
-            full = [decode_jpeg(c.data) for c in frame.cameras]
-            before = {c.camera: e for c, e in zip(frame.cameras, before_encoder.encode(full), strict=True)}
-            if last_before is not None:
-                for name, enc in before.items():
-                    patch_similarity(enc, last_before[name])
-            before_s.append(time.perf_counter() - t)
-            last_before = before
+                images = [
+                    decode_jpeg(c.data, largest_scale(c.width, c.height, encoder.input_side))
+                    for c in frame.cameras
+                ]
+                t_["jpeg_decode"].append(time.perf_counter() - t)
+                t = time.perf_counter()
+                encodings = encoder.encode(images)
+                t_["encoder"].append(time.perf_counter() - t)
+                current = {c.camera: e for c, e in zip(frame.cameras, encodings, strict=True)}
+                if last[name] is not None:
+                    t = time.perf_counter()
+                    compare(current, last[name], threshold=settings.kfc_threshold, method=settings.kfc_method)
+                    t_["compare"].append(time.perf_counter() - t)
+                last[name] = current
+                # Before: every camera decoded in full, the 224-pixel descriptor, pairs one by one.
+                t = time.perf_counter()
+                full = [decode_jpeg(c.data) for c in frame.cameras]
+                before = {
+                    c.camera: e for c, e in zip(frame.cameras, before_encoder.encode(full), strict=True)
+                }
+                if last_before[name] is not None:
+                    for camera, enc in before.items():
+                        patch_similarity(enc, last_before[name][camera])
+                    t_["before"].append(time.perf_counter() - t)
+                last_before[name] = before
     finally:
-        perception.close()
-    gate = summary_ms(gate_s)
-    return {
-        "gate": gate,
-        "jpeg_decode": summary_ms(decode_s),
-        "encoder": summary_ms(encode_s),
-        "compare": summary_ms(compare_s),
-        "before": summary_ms(before_s[1:]),
-        "decode_scale": largest_scale(
-            frames[0].cameras[0].width, frames[0].cameras[0].height, settings.descriptor_size
-        ),
-        "key_frames": keys,
-        "fraction_of_period_median": gate["median_ms"] / PERIOD_MS,
-        "before_over_gate": summary_ms(before_s[1:])["median_ms"] / gate["median_ms"],
-        "fraction_of_period_p95": gate["p95_ms"] / PERIOD_MS,
-    }
+        for p in perceptions.values():
+            p.close()
+    out: dict[str, dict[str, object]] = {}
+    for name in names:
+        gate = summary_ms(times[name]["gate"])
+        before = summary_ms(times[name]["before"])
+        first = runs[name][0].cameras[0]
+        out[name] = {
+            "gate": gate,
+            "jpeg_decode": summary_ms(times[name]["jpeg_decode"]),
+            "encoder": summary_ms(times[name]["encoder"]),
+            "compare": summary_ms(times[name]["compare"]),
+            "before": before,
+            "decode_scale": largest_scale(first.width, first.height, settings.descriptor_size),
+            "key_frames": keys[name],
+            "fraction_of_period_median": gate["median_ms"] / PERIOD_MS,
+            "before_over_gate": before["median_ms"] / gate["median_ms"],
+            "fraction_of_period_p95": gate["p95_ms"] / PERIOD_MS,
+        }
+    return out
 
 
 def main() -> int:
@@ -128,8 +141,10 @@ def main() -> int:
     args = parser.parse_args()
     results: dict[str, object] = {"machine": machine(), "fps": FPS, "period_ms": PERIOD_MS}
     rows = []
-    for width, height in ((320, 240), (640, 480)):
-        res = measure(corridor_frames(args.frames, width, height), args.reps)
+    sizes = ((320, 240), (640, 480))
+    measured = measure({f"{w}x{h}": corridor_frames(args.frames, w, h) for w, h in sizes}, args.reps)
+    for width, height in sizes:
+        res = measured[f"{width}x{height}"]
         results[f"{width}x{height}"] = res
         gate = res["gate"]
         rows.append(
@@ -155,7 +170,10 @@ def main() -> int:
             rows,
         )
     )  # fmt: skip
-    print(f"\n(gate = Perception.process until on_gate; {args.frames} frame sets x {args.reps} passes)")
+    print(
+        f"\n(gate = Perception.process until on_gate; {args.frames} frame sets x {args.reps} passes, "
+        "the resolutions interleaved)"
+    )
     write_json(args.json, results)
     return 0
 
