@@ -24,6 +24,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import machine, percentile, write_json
+
 ROOT = Path(__file__).resolve().parents[1]
 TOKENIZER = ROOT / ".cache" / "gemma3-tokenizer"
 IMAGE_SIZE, PATCH_SIZE, TOKENS_PER_IMAGE = 64, 8, 16
@@ -89,9 +93,6 @@ def measure(loaded: Any, repeats: int, budget: int) -> dict[str, Any]:
 
 
 def summarise(runs: list[Any]) -> dict[str, float]:
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from common import percentile
-
     ttfts = [r.stats.ttft_s * 1000 for r in runs]
     return {
         "ttft_median_ms": statistics.median(ttfts),
@@ -184,9 +185,6 @@ def main() -> int:
             f"{res['ttft_ratio_of_medians']:.2f}x; target >= 3x, float32)"
         )
     if args.json:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
-        from common import machine, write_json
-
         first = by_dtype[dtypes[0]]
         write_json(
             args.json,

@@ -250,6 +250,15 @@ def docs_page(
 
 def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | None]) -> str:
     """What the numbers mean, what was made faster, and why a target fails where it does."""
+    perception = _get(results.get("perception"), "summary") or {}
+    fast, fp32 = perception.get("rapidocr/optimized"), perception.get("rapidocr/optimized-fp32")
+    half = ""
+    if fast and fp32:
+        half = (
+            f"; SigLIP {fp32['encoder_median_ms'] / fast['encoder_median_ms']:.1f}x and SegFormer "
+            f"{fp32['segmentation_median_ms'] / fast['segmentation_median_ms']:.1f}x faster than "
+            "`optimized-fp32` in this run"
+        )
     out = [
         "- **What was made faster.** The codec packs the frozen models' fields straight into msgpack "
         "(no `model_dump()` dict tree first; byte-identical output, checked by "
@@ -260,8 +269,8 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
         "stacked (one OpenCV call per step) and compares all cameras in one pass: see the "
         "before/now column of the KFC table. Key frames batch the "
         "three cameras in one forward pass (`perception.batch_cameras`), run SigLIP and SegFormer "
-        "in bfloat16 where the CPU has native bf16 (`perception.*_model.dtype`; 3.4x and 2.1x "
-        "faster forward passes on this AMX CPU), take SegFormer's argmax at "
+        f"in bfloat16 where the CPU has native bf16 (`perception.*_model.dtype`{half}), take "
+        "SegFormer's argmax at "
         "its 1/4 output and enlarge the labels (`perception.segmentation_upsample: labels`; naive "
         "upsamples 150 logit planes first, as transformers' post-processing does); `optimized` also "
         "reads text only inside the segmentation's signboard/poster regions "

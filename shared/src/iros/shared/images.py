@@ -54,6 +54,7 @@ def decode_jpeg(data: bytes, scale: int = 1) -> np.ndarray:
 # Start-of-frame markers (baseline, extended, progressive, lossless; Huffman or arithmetic):
 # the segment that holds the image size. DHT (C4), JPG (C8) and DAC (CC) are not frames.
 _SOF = frozenset({0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF})
+_NO_LENGTH = frozenset({0x01, *range(0xD0, 0xD8)})  # TEM and the restart markers
 
 
 def jpeg_size(data: bytes) -> tuple[int, int]:
@@ -70,7 +71,7 @@ def jpeg_size(data: bytes) -> tuple[int, int]:
         if marker == 0xFF:  # fill byte before a marker
             i += 1
             continue
-        if marker in (0x01, *range(0xD0, 0xD8)):  # markers without a length
+        if marker in _NO_LENGTH:
             i += 2
             continue
         length = int.from_bytes(data[i + 2 : i + 4], "big")

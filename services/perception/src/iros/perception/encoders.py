@@ -107,6 +107,13 @@ class PatchDescriptorEncoder:
         self.flat_gradient = flat_gradient
         self.structure_weight = structure_weight
         self.input_side = size
+        # The descriptor's three parts (structure + flat bin, intensity, hue + grey bin): where
+        # each starts, and each bin's weight (structure sqrt(w), intensity and hue sqrt((1-w)/2)).
+        sizes = [orientation_bins + 1, intensity_bins, hue_bins + 1]
+        self._part_sizes = sizes
+        self._part_starts = [0, sizes[0], sizes[0] + sizes[1]]
+        ws, wc = math.sqrt(structure_weight), math.sqrt((1.0 - structure_weight) / 2.0)
+        self._part_weights = np.repeat(np.array([ws, wc, wc]), sizes)
         # Lookup tables and index grids, built on first use (they depend only on the settings).
         self._cell_cache: dict[tuple[int, int, int], np.ndarray] = {}
         self._intensity: np.ndarray | None = None
@@ -144,12 +151,11 @@ class PatchDescriptorEncoder:
         grey = 255.0 * (size // g) ** 2 - hue.sum(axis=1, keepdims=True)
 
         # Hellinger per part (square root of the part's normalised histogram: each part unit
-        # length), weighted: structure sqrt(w), intensity and hue sqrt((1 - w) / 2) each.
+        # length), weighted: rows are unit by construction (squared weights sum to 1).
         hist = np.concatenate([structure, intensity, hue, grey], axis=1)  # [cells, dim]
-        totals = np.add.reduceat(hist, self._part_starts(), axis=1)
-        desc = np.sqrt(hist / np.maximum(np.repeat(totals, self._part_sizes(), axis=1), 1e-12))
-        desc = (desc * self._part_weights()).astype(np.float32).reshape(n, g * g, -1)
-        patches = desc  # unit rows by construction: three unit parts, squared weights sum to 1
+        totals = np.add.reduceat(hist, self._part_starts, axis=1)
+        desc = np.sqrt(hist / np.maximum(np.repeat(totals, self._part_sizes, axis=1), 1e-12))
+        patches = (desc * self._part_weights).astype(np.float32).reshape(n, g * g, -1)
         pooled = _unit_rows(patches.mean(axis=1))
         return [Encoding(patches=patches[i], pooled=pooled[i], grid=(g, g)) for i in range(n)]
 
@@ -168,17 +174,6 @@ class PatchDescriptorEncoder:
             cached = cell * slots + offset
             self._cell_cache[key] = cached
         return cached
-
-    def _part_sizes(self) -> list[int]:
-        return [self.orientation_bins + 1, self.intensity_bins, self.hue_bins + 1]
-
-    def _part_starts(self) -> list[int]:
-        sizes = self._part_sizes()
-        return [0, sizes[0], sizes[0] + sizes[1]]
-
-    def _part_weights(self) -> np.ndarray:
-        ws, wc = math.sqrt(self.structure_weight), math.sqrt((1.0 - self.structure_weight) / 2.0)
-        return np.repeat(np.array([ws, wc, wc]), self._part_sizes())
 
     def _intensity_table(self) -> np.ndarray:
         """[INTENSITY_LEVELS, bins] float32: the soft histogram of each quantised grey level."""
@@ -226,9 +221,9 @@ class PatchDescriptorEncoder:
         # Slots -1 .. bins per cell (no modulo per pixel); the two wrap-around slots fold back.
         idx = (self._cell_index(n, bins + 2, 1) + low_f.astype(np.intp)).ravel()
         cells = n * self.grid * self.grid
-        size = cells * (bins + 2)
-        hist = np.bincount(idx, (magnitude - high).ravel(), size)
-        hist += np.bincount(idx + 1, high.ravel(), size)
+        slots = cells * (bins + 2)
+        hist = np.bincount(idx, (magnitude - high).ravel(), slots)
+        hist += np.bincount(idx + 1, high.ravel(), slots)
         hist = hist.reshape(cells, bins + 2)
         orient = hist[:, 1 : bins + 1].copy()
         orient[:, bins - 1] += hist[:, 0]

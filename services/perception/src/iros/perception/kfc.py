@@ -74,30 +74,24 @@ def patch_similarities(
     padded[:, t : t + rows, t : t + cols] = b.reshape(n, rows, cols, -1)
     # Every shift at once: [shifts, n, rows, cols] dot products; a shift that leaves the grid
     # is no match (-inf), and the zero shift is always inside, so every cell has a best.
-    shifted = np.stack(
-        [
-            padded[:, t + dy : t + dy + rows, t + dx : t + dx + cols]
-            for dy in range(-t, t + 1)
-            for dx in range(-t, t + 1)
-        ]
-    )
+    shifted = np.stack([padded[:, t + dy : t + dy + rows, t + dx : t + dx + cols] for dy, dx in _shifts(t)])
     dots = np.einsum("nijd,snijd->snij", a, shifted)
     best = np.where(_inside(rows, cols, t)[:, None], dots, -np.inf).max(axis=0)
     return np.clip(best.mean(axis=(1, 2)), -1.0, 1.0)
 
 
+def _shifts(t: int) -> list[tuple[int, int]]:
+    """The (dy, dx) cell offsets a patch may match within ``t`` cells, row by row."""
+    return [(dy, dx) for dy in range(-t, t + 1) for dx in range(-t, t + 1)]
+
+
 @functools.lru_cache(maxsize=16)
 def _inside(rows: int, cols: int, t: int) -> np.ndarray:
     """[shifts, rows, cols]: cells whose neighbour at each shift lies inside the grid."""
-    r = (
-        np.arange(rows)[None, :, None]
-        + np.array([dy for dy in range(-t, t + 1) for _ in range(-t, t + 1)])[:, None, None]
+    r, c = np.arange(rows)[:, None], np.arange(cols)[None, :]
+    return np.stack(
+        [(r + dy >= 0) & (r + dy < rows) & (c + dx >= 0) & (c + dx < cols) for dy, dx in _shifts(t)]
     )
-    c = (
-        np.arange(cols)[None, None, :]
-        + np.array([dx for _ in range(-t, t + 1) for dx in range(-t, t + 1)])[:, None, None]
-    )
-    return (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
 
 
 def pooled_similarity(current: Encoding, key: Encoding) -> float:

@@ -69,10 +69,6 @@ class _Usable:
     problems: list[str] = field(default_factory=list)
 
 
-def _unit_interval(value: float) -> float:
-    return min(1.0, max(-1.0, float(value)))
-
-
 class Perception:
     """The pure core the service wraps; holds only the last key frame and the backends."""
 
@@ -219,8 +215,8 @@ class Perception:
         gate = GateScore(
             seq=frames.seq,
             stamp=frames.stamp,
-            per_camera={k: _unit_interval(v) for k, v in kfc.per_camera.items()},
-            combined=_unit_interval(kfc.combined),
+            per_camera=kfc.per_camera,  # compare() clips every similarity to [-1, 1]
+            combined=kfc.combined,
             threshold=self.settings.kfc_threshold,
             is_key=is_key,
             method=self.settings.kfc_method,

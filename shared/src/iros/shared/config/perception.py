@@ -51,8 +51,8 @@ class PerceptionSettings(Settings):
         ge=28,
         le=448,
         description="patch_descriptor: images are resized to this square side (a multiple of "
-        "descriptor_grid) before the histograms; 84 = 6-pixel cells on the 14 grid (224 before: 3.9x the "
-        "gate time for the same key frames within a frame on simulator drives). The gate decodes "
+        "descriptor_grid) before the histograms; 84 = 6-pixel cells on the 14 grid (224 costs ~4x the "
+        "gate time; on simulator drives both key the same frame sets, give or take one). The gate decodes "
         "JPEGs at the smallest libjpeg scale (1/2, 1/4, 1/8) whose short side is still this many "
         "pixels, so the KFC gate costs about the same at 320x240 and 640x480",
     )
@@ -111,8 +111,7 @@ class PerceptionSettings(Settings):
     )
     batch_cameras: bool = Field(default=True, description="encode/segment the cameras in one forward pass")
     parallel_stages: bool = Field(
-        default=True,
-        description="run segmentation and OCR concurrently on key frames",
+        default=True, description="run segmentation and OCR concurrently on key frames"
     )
     torch_threads: int = Field(default=0, ge=0, description="torch intra-op threads; 0 keeps torch's default")
 
