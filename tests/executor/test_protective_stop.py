@@ -101,6 +101,52 @@ def test_a_turn_without_fresh_side_ranges_holds_instead_of_turning_here() -> Non
 
 
 @pytest.mark.unit
+@pytest.mark.parametrize(("left", "turns"), [(3.0, True), (0.75, False)])
+def test_a_turn_whose_entry_drive_is_blocked_rotates_at_the_opening_or_asks_again(
+    left: float, turns: bool
+) -> None:
+    # Seen in `iros demo --load 0.66`: facing a wall at the branch mouth, a CCW's entry drive pushed
+    # into it, the protective stop held it, two recoveries later it sat in CCW for good.
+    loop = Loop(Controller(settings(turn_entry_m=1.0)))
+    walls = RangeReading(stamp=0.0, ranges_m={"front": 3.0, "left": 0.75, "right": 0.75, "back": 2.0})
+    loop.step(decisions=(decision(1, "Hold"),), ranges=walls)
+    loop.run(1.0, lambda k: {"ranges": walls})
+    facing = RangeReading(stamp=0.0, ranges_m={"front": 0.34, "left": left, "right": 0.75, "back": 2.0})
+    loop.run(0.5, lambda k: {"ranges": facing})  # the left has just opened: 0 m driven since
+    loop.step(decisions=(decision(2, "CCW(90)"),), ranges=facing)
+    result = loop.run(0.5, lambda k: {"ranges": facing})
+    assert result.command.vx <= 0.0
+    if turns:  # in place, which the protective stop allows
+        assert result.status.state == "CCW" and result.command.wz > 0.0 and result.safety == "protect"
+    else:
+        assert result.status.state == "Hold" and result.command.is_stop()
+        assert "blocked ahead before any opening on the left" in loop.state.fsm.last_result
+
+
+@pytest.mark.unit
+def test_after_the_recovery_budget_every_push_ends_in_hold_not_a_stalled_action() -> None:
+    loop = forward_loop(recovery_after_s=1.0, recovery_max_attempts=1, recovery_backoff_m=0.0)
+    reading = RangeReading(stamp=0.0, ranges_m={"front": 0.2, "left": 0.6, "right": 0.6, "back": 0.2})
+    events: list[str] = []
+    for _ in range(int(12.0 / 0.05)):  # the one recovery, then Hold for a new decision
+        result = loop.step(ranges=reading)
+        events.extend(result.events)
+    assert events == ["protective_stop", "recovery"] and result.status.state == "Hold"
+    seq = 2
+    for _ in range(3):  # each new Forward into the same block: Hold again, reported once
+        loop.step(decisions=(decision(seq, "Forward"),), ranges=reading)
+        seq += 1
+        for _ in range(int(12.0 / 0.05)):
+            result = loop.step(ranges=reading)
+            events.extend(result.events)
+            if result.status.state == "Hold" and loop.state.fsm.last_result.startswith("blocked"):
+                break
+        assert result.status.state == "Hold", result.status.reason
+        assert "after 1 recovery attempts; holding until it clears" in result.status.reason
+    assert events.count("recovery") == 1 and events.count("blocked_hold") == 1
+
+
+@pytest.mark.unit
 def test_decisions_carry_their_scenes_pose_and_the_executor_reports_its_own() -> None:
     c = Controller(settings())
     state = c.initial()
@@ -240,6 +286,35 @@ def test_a_turn_for_a_passed_opening_backs_up_only_with_a_clear_rear(back: float
         assert result.status.state == "Hold" and result.command.is_stop()
         assert "not turning into a wall" in loop.state.fsm.last_result
     assert loop.state.fsm.yaw == 0.0  # it never rotated beside the wall
+
+
+@pytest.mark.integration
+def test_facing_the_main_corridors_wall_a_turn_rotates_there_instead_of_pushing_into_it() -> None:
+    # The loaded demo's deadlock replayed: at the branch mouth (tiny, x 13..15) a TurnBack left the
+    # robot facing the main corridor's right wall (front 0.34 m); System Two then said CCW(90).
+    s = ExecutorSettings(required_services=[], after_turn="hold")
+    offered: dict[str, int] = {"n": 0}
+
+    def ccw_once_facing_the_wall(k, now, seq, world, core):
+        if offered["n"] < 3 and k > 10 and k % 20 == 0 and abs(wrap_deg(world.pose.yaw) + 90.0) < 15.0:
+            core.offer_decision(
+                Decision(seq=seq, stamp=now, action=Action.parse("CCW(90)"), source="system2")
+            )
+            offered["n"] += 1  # refused as busy until the TurnBack is done
+
+    world, trace = run_lockstep(
+        Pose(14.7, -0.4, math.radians(90.0)),
+        "TurnBack",
+        60.0,
+        settings=s,
+        redecide_s=None,
+        hook=ccw_once_facing_the_wall,
+        stop_when=lambda w, r: r.status.state == "Hold" and "ccw succeeded" in r.status.reason,
+    )
+    events = [e for r in trace.results for e in r.events]
+    assert "recovery" not in events and not world.collided
+    assert "ccw succeeded" in trace.last.status.reason, trace.last.status.reason
+    assert abs(wrap_deg(world.pose.yaw)) < 10.0  # facing on down the main corridor (+x)
 
 
 @pytest.mark.integration

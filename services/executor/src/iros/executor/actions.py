@@ -199,6 +199,13 @@ class Turn:
             return Outcome(backing, Twist(-s.reverse_speed_mps, 0.0, 0.0), note=note)
         if passed and not can_back(ctx):  # driving on would not find it either
             return self._no_opening(memory, f"the {side} opening is behind and the rear is blocked")
+        if not front_clear(ctx):
+            # The entry drive cannot go on (a wall or an obstacle ahead): a protective stop would
+            # hold it for good. Rotate here when the side is open (in place is allowed while
+            # blocked), otherwise there is no opening to reach this way.
+            if opened is not None:
+                return None
+            return self._no_opening(memory, f"blocked ahead before any opening on the {side}")
         approach = since if since is not None else ctx.distance  # from where the turn was decided
         if approach >= s.turn_approach_max_m:
             if opened is not None:

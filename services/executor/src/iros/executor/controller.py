@@ -301,7 +301,7 @@ class Controller:
                 else:
                     spent = min(recoveries, s.recovery_max_attempts)
                     reason = f"{verdict.reason}; {spent} recoveries spent, holding until it clears"
-                if waited >= s.recovery_after_s and recoveries <= s.recovery_max_attempts:
+                if waited >= s.recovery_after_s:
                     blocked_since = None
                     if recoveries < s.recovery_max_attempts:
                         recoveries += 1
@@ -317,12 +317,16 @@ class Controller:
                             around=around,
                         )
                         reason = f"recovery {recoveries}/{s.recovery_max_attempts}: {verdict.reason}"
-                    else:  # reported once per blocked place; later pushes just stay stopped
-                        recoveries += 1
-                        events.append("blocked_hold")
+                    else:
+                        # Every later push ends in Hold too (an action left pushing would sit
+                        # there for good, and Hold asks for a new decision); counted once per place.
+                        if recoveries == s.recovery_max_attempts:
+                            events.append("blocked_hold")
+                        recoveries = s.recovery_max_attempts + 1
                         report = (
-                            f"blocked: obstacle at {sstate.nearest_m:.2f} m ahead after {recoveries - 1} "
-                            "recovery attempts; holding until it clears or a decision turns away"
+                            f"blocked: obstacle at {sstate.nearest_m:.2f} m ahead after "
+                            f"{s.recovery_max_attempts} recovery attempts; holding until it clears or a "
+                            "decision turns away"
                         )
                         fsm = enter(
                             fsm,
