@@ -390,3 +390,22 @@ def test_side_openings_remember_where_each_side_opened() -> None:
     assert math.isnan(state["left"]) and state["right"] == 2.5
     state = dict(side_openings(state, reading(4.0, 4.0), 4.0, s))
     assert state["left"] == 4.0
+
+
+@pytest.mark.unit
+def test_a_control_step_late_by_more_than_the_ttl_counts_only_the_motion_the_base_made() -> None:
+    # On a loaded CPU the executor's 20 Hz loop stalls; the base stops each command after its TTL,
+    # so a turn must not count 1 s of rotation for a step that came 1 s late.
+    c = Controller(settings(cmd_ttl_s=0.3))
+    result = c.step(c.initial(), Inputs(decisions=(decision(1, "CCW(90)"),), scene=True), 0.0)
+    now, made = 0.0, 0.0  # made: what a base holding each command for its TTL rotated
+    for k in range(200):
+        dt = 0.05 if k % 2 else 1.0  # every other step a stall of 1 s
+        made += result.command.wz * min(dt, 0.3)
+        now += dt
+        result = c.step(result.state, Inputs(scene=True, ranges=clear_ranges()), now)
+        if result.status.state == "Hold":
+            break
+    assert result.status.state == "Hold" and "by yaw integration" in result.status.reason
+    assert abs(math.degrees(result.state.odometry.yaw - made)) < 1.0
+    assert abs(math.degrees(made) - 90.0) < 10.0  # the base, not just the count, turned 90°

@@ -23,7 +23,9 @@ QOS_BY_SUFFIX: dict[str, Qos] = {
     "mission/goal": Qos(capacity=16),
     "decision": Qos(capacity=64),
     "executor/state": Qos(capacity=64),
-    "base/cmd": Qos(express=True, capacity=16),
+    # every command counts (each drives the base until the next): 3 s of them at 20 Hz, for a base
+    # loop that is busy (the simulator renders frames in the same loop)
+    "base/cmd": Qos(express=True, capacity=64),
     "base/range": Qos(reliable=False, drop_when_congested=True, latest_wins=True),
 }
 

@@ -174,13 +174,16 @@ def run_sim(node: Node, settings: CameraSettings, world: SimWorld) -> None:
             event = node.next_event(timeout)
             now = time.time()
             if isinstance(event, Received) and event.inbox is commands:
-                advance(now)  # integrate the old command up to the new one's arrival
+                # A real base's controller takes a command when it arrives, not when this loop
+                # (busy rendering) gets to it: replay the motion up to the command's arrival.
+                arrived = max(world.time, now - max(0.0, time.monotonic() - event.received_at))
+                advance(arrived)  # integrate the old command up to the new one's arrival
                 cmd: VelocityCommand = event.message
-                if cmd.expired(now) and not cmd.is_stop():
+                if cmd.expired(arrived) and not cmd.is_stop():
                     node.counters["commands_stale"] += 1
                 else:
                     # TTL runs from arrival: staleness is measured at the consumer
-                    world.apply(cmd.model_copy(update={"stamp": now}))
+                    world.apply(cmd.model_copy(update={"stamp": arrived}))
                     node.counters["commands"] += 1
             mono = time.monotonic()
             if mono >= next_range:

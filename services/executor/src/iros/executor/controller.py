@@ -15,9 +15,9 @@ lockstep) passes time in. One step:
    blocked for ``recovery_after_s`` gives way to a recovery (bounded by
    ``recovery_max_attempts``, then Hold with a report);
 5. limits (NaN refused, speed/accel/turn rate clamped, the obstacle slow-down applied);
-   the commanded twist is integrated into the action's yaw and distance and the run's
-   odometry pose (recorded per frame seq, so a decision is reconciled with where its scene
-   was captured).
+   the commanded twist is integrated (for at most ``cmd_ttl_s``: the base stops a command
+   after its TTL) into the action's yaw and distance and the run's odometry pose
+   (recorded per frame seq, so a decision is reconciled with where its scene was captured).
 """
 
 from __future__ import annotations
@@ -177,8 +177,11 @@ class Controller:
             sstate = replace(sstate, alive=inputs.alive)
         if inputs.scene:
             sstate = replace(sstate, scene_at=now)
-        odom = state.odom_m + abs(state.last_twist.vx) * dt
-        odometry = state.odometry.moved(state.last_twist, dt)
+        # The base drives a command for its TTL at most: a step late by more than that (a loaded
+        # CPU) must not count motion the base never made.
+        driven = min(dt, s.cmd_ttl_s)
+        odom = state.odom_m + abs(state.last_twist.vx) * driven
+        odometry = state.odometry.moved(state.last_twist, driven)
         opened_at = state.opened_at_m
         ranges_from, last_open = state.ranges_from_m, state.last_open_m
         events: list[str] = []
@@ -262,7 +265,7 @@ class Controller:
             fsm = on_clear(fsm, self.registry, now, tracker, s, resume=s.after_estop == "resume")
 
         # VP tracker: follow the commanded rotation, then take this frame's candidates
-        tracker = predict(tracker, state.last_twist.wz * dt)
+        tracker = predict(tracker, state.last_twist.wz * driven)
         if inputs.front is not None:
             good = [c for c in inputs.front.candidates if _candidate_ok(c)]
             if len(good) < len(inputs.front.candidates):
@@ -362,7 +365,7 @@ class Controller:
         except LimitError as exc:
             rejected.append("bad_steering")
             twist, reason = STOP, f"refused command: {exc}"
-        fsm = integrate(fsm, twist, dt)
+        fsm = integrate(fsm, twist, driven)
         new_state = ControllerState(
             fsm,
             tracker,
