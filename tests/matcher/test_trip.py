@@ -230,14 +230,18 @@ def test_a_turnover_seen_while_holding_is_answered_by_the_reply(minilm: CachedEm
     assert again.request.scene.seq == 2
 
 
-def test_scenes_are_not_decided_while_the_executor_turns(minilm: CachedEmbedder) -> None:
-    """A view in motion during an atomic turn: no decision (the executor would drop it), and no
-    turnover that would stop the turn half-way for a System Two latency."""
+@pytest.mark.parametrize("moving", ["CCW", "Recovery"])
+def test_scenes_are_not_decided_while_the_executor_turns(minilm: CachedEmbedder, moving: str) -> None:
+    """A view in motion during an atomic turn or a recovery (it rotates 45° and steps aside): no
+    decision (the executor would drop it; seen under load: a side camera's plate read mid-recovery
+    placed its door 1 m away from 8 m off and ended the trip), and no turnover that would stop
+    the turn half-way for a System Two latency."""
     from iros.shared.messages import ExecutorState
 
     trip, request = started(minilm)
     trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
-    trip.on_executor_state(ExecutorState(stamp=1.0, state="CCW", action=LEFT, progress=0.4))
+    action = LEFT if moving == "CCW" else None
+    trip.on_executor_state(ExecutorState(stamp=1.0, state=moving, action=action, progress=0.4))
     (paused,) = trip.on_scene(t_junction(seq=1))
     assert isinstance(paused, Rejected) and paused.reason == "turning"
     assert trip.on_scene(corridor(seq=2))[0].reason == "turning"

@@ -49,6 +49,10 @@ TABLE_ACTIONS = frozenset(
 )
 HOLD = Action(kind=ActionKind.HOLD)
 TURN_STATES = frozenset({"CW", "CCW", "TurnBack"})  # the executor FSM's atomic turns
+# A recovery rotates and side-steps too: its views are not along a corridor (a side camera's
+# plate would place its door wrongly), and the executor refuses moves until it ends. It ends
+# where it began, so it does not start a new leg.
+VIEW_IN_MOTION = TURN_STATES | {"Recovery"}
 
 
 class Phase(str, enum.Enum):
@@ -126,6 +130,7 @@ class Trip:
         self._inflight: _Turnover | None = None
         self._pending: _Turnover | None = None
         self.executor_turning = False  # from executor/state: a CW, CCW or TurnBack is running
+        self.view_in_motion = False  # ... or a recovery: scenes are not decided on
         self.memory = TripMemory(keep_s=settings.memory_s)
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
@@ -146,6 +151,7 @@ class Trip:
         if self.executor_turning and not turning:
             self.memory.on_turn_done()  # a new leg: what was read before is about another corridor
         self.executor_turning = turning
+        self.view_in_motion = state.state in VIEW_IN_MOTION
 
     def on_goal(self, goal: Goal, now: float) -> list[Effect]:
         if self.goal is not None and goal == self.goal:
@@ -248,9 +254,9 @@ class Trip:
         if not scene.spatial and not scene.texts:
             return [Rejected("empty_scene", f"scene {scene.seq} has no spatial facts and no text")]
         self._last_scene_seq = scene.seq
-        if not self.executor_turning:
+        if not self.view_in_motion:
             self.memory.on_scene(scene)
-        if self.executor_turning and self.settings.pause_while_turning:
+        if self.view_in_motion and self.settings.pause_while_turning:
             # A view in motion: the executor finishes the turn before it takes another action,
             # and a turnover would stop the turn half-way for a System Two latency.
             return [Rejected("turning", f"scene {scene.seq} arrived while the executor turns")]
