@@ -409,3 +409,26 @@ def test_a_control_step_late_by_more_than_the_ttl_counts_only_the_motion_the_bas
     assert result.status.state == "Hold" and "by yaw integration" in result.status.reason
     assert abs(math.degrees(result.state.odometry.yaw - made)) < 1.0
     assert abs(math.degrees(made) - 90.0) < 10.0  # the base, not just the count, turned 90°
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize(("every_s", "top"), [(0.5, 0.4), (4.0, 0.25), (8.0, 0.125)])
+def test_forward_speed_follows_how_often_perception_looks(every_s: float, top: float) -> None:
+    # A loaded CPU makes perception slow (seen: a heartbeat every ~5 s): at full speed the robot
+    # drove 2 m between two looks and passed the branch it was meant to take.
+    c = Controller(settings(pace_m=1.0, deadman_s=30.0, forward_blind_speed_mps=0.4))
+    result = c.step(c.initial(), Inputs(decisions=(decision(1, "Forward"),), scene=True), 0.0)
+    speeds = []
+    for k in range(1, int(40.0 / 0.05)):
+        now = k * 0.05
+        beat = k % round(every_s / 0.05) == 0
+        result = c.step(result.state, Inputs(scene=beat, ranges=clear_ranges()), now)
+        if now > 20.0:
+            speeds.append(result.command.vx)
+    assert max(speeds) <= top + 1e-6
+    assert max(speeds) >= top * 0.9  # and no slower than that pace needs
+    off = Controller(settings(pace_m=0.0, deadman_s=30.0, forward_blind_speed_mps=0.4))
+    result = off.step(off.initial(), Inputs(decisions=(decision(1, "Forward"),), scene=True), 0.0)
+    for k in range(1, 200):
+        result = off.step(result.state, Inputs(scene=k % 80 == 0, ranges=clear_ranges()), k * 0.05)
+    assert result.command.vx == pytest.approx(0.4)

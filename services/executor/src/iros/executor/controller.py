@@ -50,6 +50,7 @@ from iros.shared.messages import ActionKind, Decision, ExecutorState, Pose2D, Ra
 
 TURNS = ("cw", "ccw", "turn_back", RECOVER)  # atomic: finished before another move
 MAX_DT_S = 0.5
+PACE_SMOOTHING = 0.3  # weight of the newest heartbeat interval in the running mean
 SEQ_POSES_KEPT = 256  # frame seq -> odometry, for decisions that arrive late
 
 
@@ -126,6 +127,7 @@ class ControllerState:
     blocked_at: tuple[float, float] | None = (
         None  # odometry x, y of the last block (``recoveries`` is per place)
     )
+    heartbeat_period_s: float | None = None  # running mean of perception heartbeat intervals
 
 
 @dataclass(frozen=True)
@@ -175,7 +177,11 @@ class Controller:
         sstate = state.safety
         if inputs.alive is not None:
             sstate = replace(sstate, alive=inputs.alive)
+        period = state.heartbeat_period_s
         if inputs.scene:
+            if sstate.scene_at is not None:
+                gap = now - sstate.scene_at
+                period = gap if period is None else (1.0 - PACE_SMOOTHING) * period + PACE_SMOOTHING * gap
             sstate = replace(sstate, scene_at=now)
         # The base drives a command for its TTL at most: a step late by more than that (a loaded
         # CPU) must not count motion the base never made.
@@ -360,7 +366,8 @@ class Controller:
             target, creep_pid = self._creep(tracker, creep_pid, dt)
         try:
             if target.vx > 0.0:  # the obstacle slow-down is for approaching it, not for backing off
-                target = Twist(target.vx * verdict.speed_scale, target.vy * verdict.speed_scale, target.wz)
+                scale = min(verdict.speed_scale, self._pace(target.vx, period, sstate.scene_at, now))
+                target = Twist(target.vx * scale, target.vy * scale, target.wz)
             twist = apply_limits(target, state.last_twist, dt, self.limits)
         except LimitError as exc:
             rejected.append("bad_steering")
@@ -388,6 +395,7 @@ class Controller:
             blocked_since,
             recoveries,
             blocked_at,
+            period,
         )
         command = VelocityCommand(
             seq=state.cmd_seq, stamp=max(0.0, now), vx=twist.vx, vy=twist.vy, wz=twist.wz, ttl_s=s.cmd_ttl_s
@@ -401,6 +409,16 @@ class Controller:
             verdict.mode,
             tuple(events),
         )
+
+    def _pace(self, vx: float, period: float | None, last: float | None, now: float) -> float:
+        """The share of ``vx`` that keeps the drive between two perception heartbeats within
+        ``pace_m`` (1: no limit)."""
+        if self.settings.pace_m <= 0.0 or period is None or last is None:
+            return 1.0
+        looks_every = max(period, now - last)
+        if looks_every <= 0.0:
+            return 1.0
+        return min(1.0, self.settings.pace_m / looks_every / vx)
 
     def _fresh_ranges(self, sstate: safety.SafetyState, now: float) -> bool:
         return sstate.range_at is not None and now - sstate.range_at <= self.settings.range_fresh_s

@@ -95,6 +95,15 @@ class ExecutorSettings(Settings):
     slowdown_distance_m: float = Field(
         default=1.0, ge=0.0, le=10.0, description="speed scales down linearly from here to stop_distance_m"
     )
+    pace_m: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=10.0,
+        description="the most the robot drives between two perception heartbeats: forward speed is "
+        "capped at this over the heartbeat period (its running mean, or the time since the last one "
+        "when longer), so a slow perception (a loaded CPU, a busy Jetson) slows the robot instead of "
+        "letting it pass a junction between two looks; 0: off",
+    )
     slowdown_min_frac: float = Field(
         default=0.2,
         ge=0.0,
