@@ -249,3 +249,19 @@ def test_scenes_are_not_decided_while_the_executor_turns(minilm: CachedEmbedder,
     (decision,) = decisions(trip.on_scene(corridor(seq=3)))
     assert decision.action == FORWARD
     assert thinks(trip.on_scene(t_junction(seq=4)))
+
+
+def test_system_two_is_told_when_the_executor_is_blocked_ahead(minilm: CachedEmbedder) -> None:
+    """A protective stop (a wall at arm's length after a recovery) goes to System Two as a note,
+    so it does not answer Forward into it again (the VLM gets the same sentence)."""
+    from iros.shared import text as grammar
+    from iros.shared.messages import ExecutorState
+
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    (free,) = thinks(trip.on_scene(t_junction(seq=1)))
+    assert not grammar.blocked_from_notes(free.request.scene.notes)
+    trip.on_think_reply(free.request.request_id, None, None, None)
+    trip.on_executor_state(ExecutorState(stamp=2.0, state="Hold", safety="protect", reason="blocked: ..."))
+    (blocked,) = thinks(trip.on_scene(t_junction(seq=2)))
+    assert grammar.blocked_from_notes(blocked.request.scene.notes)

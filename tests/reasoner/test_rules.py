@@ -137,6 +137,32 @@ def test_a_way_already_taken_from_the_junction_is_not_taken_again() -> None:
     assert rules.decide(GOAL, s.model_copy(update={"notes": [everything]})).action == FORWARD
 
 
+def test_blocked_ahead_by_the_executors_protective_stop_never_answers_forward() -> None:
+    # Seen under load: after a recovery the robot faced a wall at 0.34 m, the camera still saw
+    # floor ahead, System Two said "the corridor goes on ahead" and the robot held for good.
+    s = scene(
+        [
+            floor("front", "front", "distant", 0.5),
+            floor("front", "down", "immediate", 0.6),
+            floor("right", "front", "distant", 0.35),
+            wall("left", "front"),
+        ]
+    )
+    assert rules.decide(GOAL, s).action == FORWARD
+    blocked = s.model_copy(update={"notes": [text_grammar.BLOCKED_NOTE]})
+    assert rules.decide(GOAL, blocked).action == RIGHT  # the open side
+    closed = scene([floor("front", "front", "distant", 0.5), wall("left", "front"), wall("right", "front")])
+    closed = closed.model_copy(update={"notes": [text_grammar.BLOCKED_NOTE]})
+    decision = rules.decide(GOAL, closed)
+    assert decision.action == Action(kind=ActionKind.TURN_BACK) and "blocked ahead" in decision.reason
+    # a sign pointing straight on does not override the block either
+    signed = scene(
+        [floor("front", "front", "distant", 0.5), floor("right", "front", "distant", 0.35)],
+        [ocr("304-306 ↑")],
+    ).model_copy(update={"notes": [text_grammar.BLOCKED_NOTE]})
+    assert rules.decide(GOAL, signed).action != FORWARD
+
+
 def test_without_signs_the_most_open_direction_wins() -> None:
     s = scene([floor("front", "front", coverage=0.1), floor("right", "front", coverage=0.6)])
     assert rules.decide(GOAL, s).action == RIGHT

@@ -320,6 +320,15 @@ JUNCTION_NOTE = f"{MEMORY_NOTE}: ways already taken from this junction (relative
 WAYS = ("forward", "left", "right", "back")
 
 
+# The executor's protective stop, told to System Two: the floor a camera sees ahead can be a
+# wall at arm's length (after a recovery), and "Forward" would only push into it again.
+BLOCKED_NOTE = "Safety: the way ahead is blocked (ultrasonic range under the stop distance)"
+
+
+def blocked_from_notes(notes: Sequence[str]) -> bool:
+    return any(note.startswith(BLOCKED_NOTE) for note in notes)
+
+
 def ways_from_notes(notes: Sequence[str]) -> list[str]:
     """The ways of the junction note ('forward', 'left', 'right', 'back'), [] when there is none."""
     for note in notes:

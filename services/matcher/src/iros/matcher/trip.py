@@ -28,6 +28,7 @@ from iros.matcher.decide import system_one
 from iros.matcher.embedding import TextEmbedder
 from iros.matcher.matching import CompiledTable, MatchResult, compile_table
 from iros.matcher.memory import JunctionMemory, TripMemory
+from iros.shared import text as grammar
 from iros.shared.config import MatcherSettings
 from iros.shared.messages import (
     Action,
@@ -131,6 +132,7 @@ class Trip:
         self._pending: _Turnover | None = None
         self.executor_turning = False  # from executor/state: a CW, CCW or TurnBack is running
         self.view_in_motion = False  # ... or a recovery: scenes are not decided on
+        self.blocked_ahead = False  # the executor is in a protective stop (told to System Two)
         self.memory = TripMemory(keep_s=settings.memory_s)
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
@@ -152,6 +154,7 @@ class Trip:
             self.memory.on_turn_done()  # a new leg: what was read before is about another corridor
         self.executor_turning = turning
         self.view_in_motion = state.state in VIEW_IN_MOTION
+        self.blocked_ahead = state.safety == "protect"
 
     def on_goal(self, goal: Goal, now: float) -> list[Effect]:
         if self.goal is not None and goal == self.goal:
@@ -376,6 +379,12 @@ class Trip:
             self._pending = None  # System One moved on; that turnover no longer matters
         return [PublishDecision(decision)]
 
+    def _blocked(self, scene: SceneDescription) -> SceneDescription:
+        if not self.blocked_ahead:
+            return scene
+        notes = [*scene.notes, grammar.BLOCKED_NOTE]
+        return scene.model_copy(update={"notes": [n[:512] for n in notes][-32:]})
+
     def _turnover(self, scene: SceneDescription, why: str, match: MatchResult | None) -> list[Effect]:
         assert self.goal is not None
         self._requests += 1
@@ -384,7 +393,7 @@ class Trip:
             request_id=_short("k", self._requests, self.goal.id),
             goal=self.goal,
             # with the signs and plates read before it, and the ways taken from this junction
-            scene=self.junctions.recall(self.memory.recall(scene), self.pose),
+            scene=self._blocked(self.junctions.recall(self.memory.recall(scene), self.pose)),
             frames=frames,
             table=self.table,
             deadline_s=min(self.settings.think_deadline_s, 600.0),

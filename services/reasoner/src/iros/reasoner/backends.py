@@ -117,6 +117,8 @@ def memory_cues(notes: Sequence[str]) -> list[str]:
     """The matcher's trip-memory notes (signs out of view, plates passed) and the door-number
     cue the rule reasoner uses, as sentences for the VLM's prompt."""
     cues = [n for n in notes if n.startswith(text_grammar.MEMORY_NOTE)]
+    if text_grammar.blocked_from_notes(notes):
+        cues.append(text_grammar.BLOCKED_NOTE + ": do not answer Forward; turn toward an open side or back.")
     if any(n.startswith(text_grammar.PLATES_NOTE) for n in cues):
         cues.append(
             "Door numbers run in order along a corridor (often odd on one side, even on the other): "

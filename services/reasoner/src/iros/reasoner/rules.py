@@ -291,6 +291,11 @@ def decide(
     if tried and fresh:
         open_dirs = fresh
     again = tried if fresh else set()
+    # The executor's protective stop: whatever floor the camera sees, forward only pushes again.
+    blocked = text_grammar.blocked_from_notes(scene.notes)
+    if blocked:
+        open_dirs = [d for d in open_dirs if d != "forward"]
+        again = again | {"forward"}
 
     if room is not None:
         plates = [t for t in scene.texts if is_door_plate(t, room)]
@@ -343,9 +348,10 @@ def decide(
             t = plates[0]
             toward = {"front": "forward", "left": "left", "right": "right"}[t.camera]
             way = toward if toward in open_dirs else "forward"
-            return RuleDecision(
-                action_for(way, turn_degrees), f"door plate '{t.text}' of room {room} seen {toward}"
-            )
+            if not (blocked and way == "forward"):
+                return RuleDecision(
+                    action_for(way, turn_degrees), f"door plate '{t.text}' of room {room} seen {toward}"
+                )
         avoid = {d for d, v in votes.items() if v < 0.0}
         open_dirs = [d for d in open_dirs if d not in avoid] or open_dirs
         by_number = number_direction(
@@ -356,6 +362,8 @@ def decide(
             return RuleDecision(action_for(way, turn_degrees), why)
 
     if not open_dirs:
+        if blocked:
+            return RuleDecision(action_for("back"), "blocked ahead and no open side: turn back")
         return RuleDecision(action_for("back"), "no open floor ahead, left or right: turn back")
     before = f"; taken from here before: {', '.join(sorted(again))}" if again else ""
     if "forward" in open_dirs:  # no cue says turn: keep going, as a person would
