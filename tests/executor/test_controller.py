@@ -432,3 +432,21 @@ def test_forward_speed_follows_how_often_perception_looks(every_s: float, top: f
     for k in range(1, 200):
         result = off.step(result.state, Inputs(scene=k % 80 == 0, ranges=clear_ranges()), k * 0.05)
     assert result.command.vx == pytest.approx(0.4)
+
+
+@pytest.mark.unit
+def test_a_late_front_frame_is_corrected_by_the_yaw_turned_since_its_capture() -> None:
+    # Under load a front frame reaches the executor a second after its capture; mid-turn the
+    # robot has rotated since, and the VP it shows is no longer where the frame says.
+    from iros.executor.controller import FrontObservation
+
+    loop = Loop(Controller(settings()))
+    loop.step(decisions=(decision(1, "CCW(90)"),), ranges=clear_ranges())
+    loop.run(1.0, lambda k: {"ranges": clear_ranges()})
+    captured = loop.now
+    loop.run(1.0, lambda k: {"ranges": clear_ranges()})
+    turned = loop.state.odometry.yaw - loop.state.yaw_history[round(captured / 0.05)][1]
+    assert turned > math.radians(10.0)  # the robot rotated between capture and arrival
+    loop.step(front=FrontObservation(loop.k, (candidate(0.0),), captured_at=captured), ranges=clear_ranges())
+    (track,) = loop.state.tracker.tracks
+    assert math.degrees(track.bearing) == pytest.approx(math.degrees(-turned), abs=2.0)

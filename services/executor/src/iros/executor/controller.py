@@ -51,6 +51,24 @@ from iros.shared.messages import ActionKind, Decision, ExecutorState, Pose2D, Ra
 TURNS = ("cw", "ccw", "turn_back", RECOVER)  # atomic: finished before another move
 MAX_DT_S = 0.5
 PACE_SMOOTHING = 0.3  # weight of the newest heartbeat interval in the running mean
+YAW_HISTORY = 128  # steps of (time, yaw) kept to correct late frames (6.4 s at 20 Hz)
+
+
+def _wrap(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def _turned_since(history: tuple[tuple[float, float], ...], at: float | None, oldest: float) -> float:
+    """Yaw turned from time ``at`` (clamped to ``oldest``) to the newest entry; 0 when unknown."""
+    if at is None or not history:
+        return 0.0
+    at = max(at, oldest)
+    then = history[0][1]
+    for t, yaw in history:
+        if t > at:
+            break
+        then = yaw
+    return _wrap(history[-1][1] - then)
 SEQ_POSES_KEPT = 256  # frame seq -> odometry, for decisions that arrive late
 
 
@@ -86,6 +104,8 @@ class FrontObservation:
 
     seq: int
     candidates: tuple[VpCandidate, ...]
+    captured_at: float | None = None  # the caller's clock at capture (None: now); bearings are then
+    # corrected by the yaw turned since, so a frame late by a second mid-turn does not steer wrong
 
 
 @dataclass(frozen=True)
@@ -128,6 +148,7 @@ class ControllerState:
         None  # odometry x, y of the last block (``recoveries`` is per place)
     )
     heartbeat_period_s: float | None = None  # running mean of perception heartbeat intervals
+    yaw_history: tuple[tuple[float, float], ...] = ()  # (now, odometry yaw) per step, newest last
 
 
 @dataclass(frozen=True)
@@ -272,10 +293,14 @@ class Controller:
 
         # VP tracker: follow the commanded rotation, then take this frame's candidates
         tracker = predict(tracker, state.last_twist.wz * driven)
+        yaw_history = (*state.yaw_history, (now, odometry.yaw))[-YAW_HISTORY:]
         if inputs.front is not None:
             good = [c for c in inputs.front.candidates if _candidate_ok(c)]
             if len(good) < len(inputs.front.candidates):
                 rejected.append("bad_vp")
+            turned = _turned_since(yaw_history, inputs.front.captured_at, now - s.frame_age_max_s)
+            if turned:  # where those VPs are now, after the rotation since the capture
+                good = [replace(c, bearing=_wrap(c.bearing - turned)) for c in good]
             tracker = update_tracks(tracker, good, now, s.vp)
 
         verdict = safety.verdict(sstate, now, s)
@@ -396,6 +421,7 @@ class Controller:
             recoveries,
             blocked_at,
             period,
+            yaw_history,
         )
         command = VelocityCommand(
             seq=state.cmd_seq, stamp=max(0.0, now), vx=twist.vx, vy=twist.vy, wz=twist.wz, ttl_s=s.cmd_ttl_s

@@ -70,8 +70,9 @@ class ExecutorCore:
         period = 1.0 / self.settings.vp.analysis_hz
         return self._last_analysis is None or now - self._last_analysis >= period * 0.999
 
-    def offer_frames(self, frames: FrameSet, now: float) -> bool:
-        """Note the frame seq; analyse the front JPEG if an analysis is due. True if analysed."""
+    def offer_frames(self, frames: FrameSet, now: float, age_s: float = 0.0) -> bool:
+        """Note the frame seq; analyse the front JPEG if an analysis is due. True if analysed.
+        ``age_s``: how long before ``now`` the frames were captured."""
         self._frame_seq = frames.seq
         if not self.analysis_due(now):
             self.frames_skipped += 1
@@ -85,13 +86,16 @@ class ExecutorCore:
         except ImageDecodeError:
             self.rejected.append("bad_jpeg")
             return False
-        self.offer_front_rgb(frames.seq, rgb, pinhole(front.intrinsics, front.width, front.height), now)
+        camera = pinhole(front.intrinsics, front.width, front.height)
+        self.offer_front_rgb(frames.seq, rgb, camera, now, captured_at=now - max(0.0, age_s))
         return True
 
-    def offer_front_rgb(self, seq: int, rgb: np.ndarray, camera: Pinhole, now: float) -> None:
+    def offer_front_rgb(
+        self, seq: int, rgb: np.ndarray, camera: Pinhole, now: float, captured_at: float | None = None
+    ) -> None:
         """Analyse one front image (the lockstep harness skips the JPEG round trip)."""
         candidates = analyse_front(rgb, camera, self.settings.vp)
-        self._front = FrontObservation(seq, tuple(candidates))
+        self._front = FrontObservation(seq, tuple(candidates), captured_at)
         self._frame_seq = seq
         self._last_analysis = now
         self.frames_analysed += 1

@@ -121,7 +121,10 @@ def run(node: Node) -> None:
                 if event.inbox is decisions:
                     core.offer_decision(event.message)
                 elif event.inbox is frames:
-                    core.offer_frames(event.message, now)
+                    # the frames' age from their wall stamp (the wire's clock); turned into the
+                    # monotonic clock at once and capped (executor.frame_age_max_s) for a skew
+                    age = min(max(0.0, time.time() - event.message.stamp), s.frame_age_max_s)
+                    core.offer_frames(event.message, now, age_s=age)
                 elif event.inbox is ranges:
                     core.offer_range(event.message)
                 elif event.inbox is gates:

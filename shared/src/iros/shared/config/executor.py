@@ -95,6 +95,11 @@ class ExecutorSettings(Settings):
     slowdown_distance_m: float = Field(
         default=1.0, ge=0.0, le=10.0, description="speed scales down linearly from here to stop_distance_m"
     )
+    frame_age_max_s: Seconds = Field(
+        default=2.0,
+        description="a front frame's VPs are corrected by the yaw turned since its capture (its stamp, "
+        "wall time measured at arrival); an older frame (or a clock skew) counts as this old",
+    )
     pace_m: float = Field(
         default=1.0,
         ge=0.0,
