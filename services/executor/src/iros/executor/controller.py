@@ -69,6 +69,8 @@ def _turned_since(history: tuple[tuple[float, float], ...], at: float | None, ol
             break
         then = yaw
     return _wrap(history[-1][1] - then)
+
+
 SEQ_POSES_KEPT = 256  # frame seq -> odometry, for decisions that arrive late
 
 
