@@ -30,9 +30,12 @@ def scene(seq: int, texts: list[OcrText], stamp: float | None = None) -> SceneDe
 def test_a_sign_read_before_the_corner_is_recalled_at_the_corner() -> None:
     memory = TripMemory(keep_s=30.0)
     memory.on_scene(scene(1, [text("301-310 <-"), text("SEMINAR")]))
-    memory.on_scene(scene(2, [text("303", camera="right")]))
-    memory.on_scene(scene(3, [text("305", camera="left")]))
-    corner = memory.recall(scene(4, []))
+    memory.on_scene(scene(2, [text("303", camera="right"), text("309", camera="front")]))
+    memory.on_scene(scene(3, [text("303", camera="right"), text("305", camera="left")]))
+    memory.on_scene(scene(4, [text("305", camera="left"), text("3O8", camera="left")], stamp=3.5))
+    corner = memory.recall(scene(5, [], stamp=4.0))
+    # passed: read beside the robot (a side camera) on two key frames; 309 is only ahead so far,
+    # and '3O8' (308) was read once
     assert [t.text for t in corner.texts] == ["301-310 <-"]  # posters are not remembered
     assert [str(r) for r in plates_from_notes(corner.notes)] == ["303", "305"]
     assert any("out of view now" in n for n in corner.notes)

@@ -67,15 +67,21 @@ def door_offset_m(text: OcrText, geometry: DoorGeometry) -> float | None:
     return plate_s - geometry.plate_door_offset_m if behind else plate_s + geometry.plate_door_offset_m
 
 
-def at_door(text: OcrText, geometry: DoorGeometry, moving: bool = True) -> tuple[bool, float | None]:
+def at_door(
+    text: OcrText, geometry: DoorGeometry, moving: bool = True, lead_share: float = 1.0
+) -> tuple[bool, float | None]:
     """Whether the door of plate ``text`` is beside the robot (within tolerance plus, while the
     robot ``moving``, the lead System One's latency will drive), and its offset. System Two
     answers a stopped robot (the matcher holds it through a turnover): no lead, or it would
-    stop up to the lead short of the door."""
+    stop up to the lead short of the door. ``lead_share`` (0..1): the share of the lead ahead
+    the robot will really drive (its speed over cruise speed: just after a turn it is slow,
+    and a full lead would stop it up to the lead short)."""
     offset = door_offset_m(text, geometry)
     if offset is None:
         return False, None
-    # The lead counts behind too: a door just passed between two key frames (the side camera
-    # still sees its plate) is a stop ~1 m late, where missing it would send the robot on.
-    window = geometry.tolerance_m + (geometry.lead_m if moving else 0.0)
-    return -window <= offset <= window, offset
+    # The lead counts behind too, whole: a door just passed between two key frames (the side
+    # camera still sees its plate) is a stop ~1 m late, where missing it would send the robot on.
+    behind = geometry.tolerance_m + (geometry.lead_m if moving else 0.0)
+    share = min(1.0, max(0.0, lead_share))
+    ahead = geometry.tolerance_m + (geometry.lead_m * share if moving else 0.0)
+    return -behind <= offset <= ahead, offset

@@ -165,11 +165,15 @@ def split_arrow(text: str) -> tuple[str, Direction | None]:
 
 
 _ID = r"[A-Z]{0,2}\d{1,5}[A-Z]?"
-_RANGE = re.compile(rf"(?<![A-Z0-9-])({_ID})\s?(?:-|\bTO\b)\s?({_ID})(?![A-Z0-9-])")
+# A range may carry a tail OCR made of its arrow ('503-517-2' for '503-517 ->'): the tail is
+# dropped, the range kept (without a direction).
+_RANGE = re.compile(rf"(?<![A-Z0-9-])({_ID})\s?(?:-|\bTO\b)\s?({_ID})(-\d{{1,2}})?(?![A-Z0-9-])")
 _COMPOUND = re.compile(
     r"(?<![A-Z0-9-])([A-Z]?\d{1,3}|[A-Z]\d{0,3})(?:-|\s)([A-Z]?)(\d{2,4})([A-Z]?)(?![A-Z0-9-])"
 )
-_SINGLE = re.compile(r"(?<![A-Z0-9-])([A-Z]{0,2})(\d{2,5})([A-Z]?)(?![A-Z0-9])")
+# A number joined by a dash to another number is part of a range or a compound id, misread
+# when it is left over ('581-58SL', '505-0'): never a door plate of its own.
+_SINGLE = re.compile(r"(?<![A-Z0-9-])([A-Z]{0,2})(\d{2,5})([A-Z]?)(?![A-Z0-9]|-\d)")
 _PART = re.compile(r"^([A-Z]{0,2})(\d{1,5})([A-Z]?)$")
 
 
@@ -195,12 +199,19 @@ def read(text: str) -> Reading:
         a, b = _PART.match(m[1]), _PART.match(m[2])
         if a is None or b is None:
             return m[0]
-        if len(a[2]) == len(b[2]) and len(a[2]) >= 2:
-            low, high = _room(a[1], a[2], a[3]), _room(b[1] or a[1], b[2], b[3])
+        high_digits = b[2]
+        # one digit more on the high end: its arrow read as a digit ('503-5172' of '503-517 ->')
+        extra = len(high_digits) == len(a[2]) + 1 and len(a[2]) >= 3 and not b[3]
+        if extra and int(high_digits[:-1]) > int(a[2]):
+            high_digits = high_digits[:-1]
+        if len(a[2]) == len(high_digits) and len(a[2]) >= 2:
+            low, high = _room(a[1], a[2], a[3]), _room(b[1] or a[1], high_digits, b[3])
             if low.number < high.number:
                 ranges.append(RoomRange(low, high))
             # ends that descend are a misread ('381-303' of '301-303'): neither range nor room
             return " "
+        if m[3]:
+            return " "  # 'A-B-C' that is no range: a misread, no room id either
         return m[0]  # '32-076': one room id in two parts, read below
 
     body = _RANGE.sub(take_range, body)
@@ -209,6 +220,10 @@ def read(text: str) -> Reading:
         building = m[1]
         if " " in m[0] and not re.search(r"[A-Z]", building):
             return m[0]  # '3 306' is two numbers; only 'E25 125' joins over a space
+        if building.isdigit() and len(building) >= len(m[3]):
+            # a building part as long as the room number ('505-50', '503-51'): a range whose
+            # high end was cut off at the image's edge, not a room id (buildings: '8-111', '32-076')
+            return " "
         if building.isalpha():  # 'A-412', 'A 412': a wing letter, written apart
             rooms.append(_room(building + m[2], m[3], m[4]))
         else:

@@ -42,6 +42,7 @@ def check_arrival(
     offline_cameras: Sequence[CameraName] = ("left", "front", "right"),
     offline_region: Region | None = "immediate",
     door: DoorGeometry | None = None,
+    lead_share: float = 1.0,
 ) -> ArrivalCheck:
     """Arrival needs the destination text read by OCR, and the view similarity when there is one."""
     similarity = scene.goal_similarity
@@ -72,7 +73,7 @@ def check_arrival(
             similarity,
         )
     if door is not None:
-        offsets = [(t, at_door(t, door)) for t in seen]
+        offsets = [(t, at_door(t, door, lead_share=lead_share)) for t in seen]
         beside = [(t, off) for t, (ok, off) in offsets if ok]
         if not beside:
             known = [f"{off:+.1f} m" for _, (_, off) in offsets if off is not None]

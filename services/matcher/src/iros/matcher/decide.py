@@ -38,7 +38,12 @@ def system_one(
     settings: MatcherSettings,
     *,
     threshold: float | None = None,
+    speed_mps: float | None = None,
 ) -> Verdict:
+    """``speed_mps``: the robot's speed now (odometry), which scales the arrival lead
+    (matcher.arrival_lead_speed_mps); None: the whole lead."""
+    full = settings.arrival_lead_speed_mps
+    lead_share = 1.0 if speed_mps is None or not full else speed_mps / full
     arrival = check_arrival(
         scene,
         destination_text,
@@ -46,6 +51,7 @@ def system_one(
         offline_cameras=settings.arrival_cameras,
         offline_region=settings.arrival_region,
         door=door_geometry(settings),
+        lead_share=lead_share,
     )
     if arrival.arrived:
         return Verdict(IDLE, "arrival", arrival.reason, arrival, None)

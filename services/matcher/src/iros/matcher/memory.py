@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from iros.shared import signs
 from iros.shared import text as grammar
 from iros.shared.messages import OcrText, Pose2D, SceneDescription
 
@@ -32,20 +33,33 @@ class Sighting:
     stamp: float
     leg: int
     kind: str  # 'sign' or 'plate' (iros.shared.text.Reading.kind)
+    rooms: tuple[str, ...] = ()  # a plate's room ids, parsed once
+
+
+PASSING_CAMERAS = ("left", "right")  # a plate read beside the robot is passed; one ahead is not yet
 
 
 @dataclass
 class TripMemory:
+    """``confirm_reads``: a plate counts as passed once read on that many key frames (a
+    misread is rarely the same twice)."""
+
     keep_s: float = 30.0
-    max_items: int = 64
+    max_items: int = 512  # sightings (a key frame may add ten): some tens of seconds of a corridor
     leg: int = 0
+    confirm_reads: int = 2
     sightings: list[Sighting] = field(default_factory=list)
 
     def on_scene(self, scene: SceneDescription) -> None:
-        for t in scene.texts:
-            kind = grammar.read(t.text).kind
-            if kind in ("sign", "plate"):
-                self.sightings.append(Sighting(t, scene.stamp, self.leg, kind))
+        # the board of another way's traffic (it sends the rooms just passed ahead) is no sign
+        # for this corridor: not remembered as one (iros.shared.signs)
+        passed = [r for p in self.plates_passed(scene) if (r := grammar.parse_room(p)) is not None]
+        skip = signs.other_traffic(scene.texts, passed)
+        for i, t in enumerate(scene.texts):
+            reading = grammar.read(t.text)
+            if reading.kind == "plate" or (reading.kind == "sign" and i not in skip):
+                rooms = tuple(str(r) for r in reading.rooms)
+                self.sightings.append(Sighting(t, scene.stamp, self.leg, reading.kind, rooms))
         del self.sightings[: max(0, len(self.sightings) - self.max_items)]
 
     def on_turn_done(self) -> None:
@@ -65,29 +79,37 @@ class TripMemory:
         return list(out.values())
 
     def plates_passed(self, scene: SceneDescription) -> list[str]:
-        """Room ids of the door plates read on this leg, oldest first, each once."""
-        seen: dict[str, None] = {}
-        for s in self._this_leg(scene.stamp):
-            if s.kind == "plate":
-                for room in grammar.read(s.text.text).rooms:
-                    seen.setdefault(str(room), None)
-        return list(seen)
+        """Room ids of the door plates read beside the robot on this leg (a side camera, on
+        ``confirm_reads`` key frames), oldest first, each once."""
+        return self._passed(scene.stamp)
+
+    def plates_passed_now(self) -> list[str]:
+        """:meth:`plates_passed` as of the newest key frame remembered."""
+        return self._passed(max(s.stamp for s in self.sightings)) if self.sightings else []
+
+    def _passed(self, now: float) -> list[str]:
+        reads: dict[str, set[float]] = {}
+        for s in self._this_leg(now):
+            if s.kind == "plate" and s.text.camera in PASSING_CAMERAS:
+                for room in s.rooms:
+                    reads.setdefault(room, set()).add(s.stamp)
+        return [room for room, stamps in reads.items() if len(stamps) >= self.confirm_reads]
 
     def recall(self, scene: SceneDescription) -> SceneDescription:
         """``scene`` with the remembered signs added to its texts and the plates passed on this
         leg as a note (both System Two backends read them); the scene itself when nothing is
         remembered."""
-        signs = self.recalled_signs(scene)
+        recalled = self.recalled_signs(scene)
         plates = self.plates_passed(scene)
-        if not signs and not plates:
+        if not recalled and not plates:
             return scene
         notes = list(scene.notes)
-        if signs:
-            listed = "; ".join(f"'{t.text}' ({t.camera} camera)" for t in signs)
+        if recalled:
+            listed = "; ".join(f"'{t.text}' ({t.camera} camera)" for t in recalled)
             notes.append(f"{MEMORY_NOTE}: signs read earlier on this corridor, out of view now: {listed}")
         if plates:
             notes.append(grammar.PLATES_NOTE + ", ".join(plates))
-        texts = list(scene.texts) + signs
+        texts = list(scene.texts) + recalled
         return scene.model_copy(update={"texts": texts[:256], "notes": [n[:512] for n in notes][-32:]})
 
 

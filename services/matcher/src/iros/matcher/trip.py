@@ -21,7 +21,8 @@ Rules it keeps:
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 from iros.matcher.arrival import destination_from_goal
 from iros.matcher.decide import system_one
@@ -42,6 +43,8 @@ from iros.shared.messages import (
     TableRequest,
     ThinkRequest,
 )
+from iros.shared.signs import goal_behind
+from iros.shared.text import parse_room
 
 # What a Condition-to-Action table may map conditions to (the paper's action set + Idle).
 TABLE_ACTIONS = frozenset(
@@ -82,6 +85,31 @@ class Rejected:
 
 
 Effect = RequestTable | PublishDecision | SendThink | Rejected
+
+
+@dataclass
+class Speedometer:
+    """The robot's speed from the executor's odometry poses (executor/state): the distance
+    between the oldest and newest pose of the last ``window_s``, over their time apart."""
+
+    window_s: float = 0.5
+    samples: list[tuple[float, float, float]] = field(default_factory=list)  # (stamp, x, y)
+
+    def on_pose(self, stamp: float, pose: Pose2D) -> None:
+        if self.samples and stamp < self.samples[-1][0]:
+            self.samples.clear()  # the clock went back (a restart): start over
+        self.samples.append((stamp, pose.x, pose.y))
+        while len(self.samples) > 2 and stamp - self.samples[1][0] >= self.window_s:
+            del self.samples[0]
+
+    @property
+    def speed_mps(self) -> float | None:
+        if len(self.samples) < 2:
+            return None
+        (t0, x0, y0), (t1, x1, y1) = self.samples[0], self.samples[-1]
+        if t1 - t0 <= 1e-6:
+            return None
+        return math.hypot(x1 - x0, y1 - y0) / (t1 - t0)
 
 
 @dataclass(frozen=True)
@@ -129,6 +157,8 @@ class Trip:
         self.memory = TripMemory(keep_s=settings.memory_s)
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
+        self.speedometer = Speedometer()  # scales the arrival lead (matcher.arrival_lead_speed_mps)
+        self._numbers_leg = -1  # the leg on which the plates passed last asked System Two
 
     # -- inputs
 
@@ -143,6 +173,7 @@ class Trip:
         if state.pose is not None:
             self.pose = state.pose
             self.junctions.on_pose(state.pose)
+            self.speedometer.on_pose(state.stamp, state.pose)
         if self.executor_turning and not turning:
             self.memory.on_turn_done()  # a new leg: what was read before is about another corridor
         self.executor_turning = turning
@@ -163,6 +194,7 @@ class Trip:
         self._pending = None
         self.memory = TripMemory(keep_s=self.settings.memory_s)
         self.junctions = JunctionMemory(radius_m=self.settings.junction_radius_m)
+        self._numbers_leg = -1
         self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
         return [self._request_table()]
 
@@ -255,12 +287,22 @@ class Trip:
             # and a turnover would stop the turn half-way for a System Two latency.
             return [Rejected("turning", f"scene {scene.seq} arrived while the executor turns")]
 
-        verdict = system_one(scene, self.compiled, self.destination_text, self.embedder, self.settings)
+        verdict = system_one(
+            scene,
+            self.compiled,
+            self.destination_text,
+            self.embedder,
+            self.settings,
+            speed_mps=self.speedometer.speed_mps,
+        )
         if verdict.source == "arrival":
             self.phase = Phase.ARRIVED
         if verdict.action is None:
             why = verdict.reason if self.compiled is not None else f"no table yet ({self.health})"
             return self._turnover(scene, why, verdict.match)
+        behind = self._numbers_behind(verdict.action)
+        if behind is not None:
+            return self._turnover(scene, f"{verdict.reason}, but {behind}", verdict.match)
         return self._final(
             Decision(
                 seq=scene.seq,
@@ -351,6 +393,24 @@ class Trip:
         return self._inflight is not None
 
     # -- helpers
+
+    def _numbers_behind(self, action: Action) -> str | None:
+        """Why the door numbers passed say the goal is behind while System One walks on (once
+        a leg: System Two decides, and a turn starts a new leg); None otherwise."""
+        if (
+            not self.settings.turnover_on_numbers
+            or action.kind is not ActionKind.FORWARD
+            or self._numbers_leg == self.memory.leg
+        ):
+            return None
+        goal = parse_room(self.destination_text or "")
+        if goal is None:
+            return None
+        passed = [r for p in self.memory.plates_passed_now() if (r := parse_room(p)) is not None]
+        why = goal_behind(passed, goal)
+        if why is not None:
+            self._numbers_leg = self.memory.leg
+        return why
 
     def _request_table(self) -> RequestTable:
         assert self.goal is not None

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from iros.shared import signs
 from iros.shared import text as text_grammar
 from iros.shared.doors import DoorGeometry, at_door
 from iros.shared.messages import (
@@ -91,14 +92,15 @@ _TOWARD: dict[str, Direction] = {"front": "forward", "left": "left", "right": "r
 
 
 def plates_by_direction(texts: Sequence[OcrText], room: Room) -> dict[Direction, list[Room]]:
-    """Door plates in view (not the goal's), by the way the camera that read them looks."""
+    """Door plates in view (not the goal's, and only numbers that could be its neighbours:
+    iros.shared.signs.comparable), by the way the camera that read them looks."""
     out: dict[Direction, list[Room]] = {}
     for t in texts:
         reading = text_grammar.read(t.text)
         if reading.kind != "plate":
             continue
         for r in reading.rooms:
-            if r.same_room(room) or (r.prefix and room.prefix and r.prefix != room.prefix):
+            if r.same_room(room) or not signs.comparable(r, room):
                 continue
             out.setdefault(_TOWARD[t.camera], []).append(r)
     return out
@@ -114,16 +116,17 @@ def number_direction(
     junction, the first plate of each open arm says which arm's numbers are nearest the goal.
     Returns None when the numbers do not tell (no plates, or a tie)."""
     target = room.number
-    numbers = [r.number for r in passed if not r.same_room(room)]
-    if len(numbers) >= 2 and numbers[-1] != numbers[0]:
-        rising = numbers[-1] > numbers[0]
-        ahead = target > numbers[-1] if rising else target < numbers[-1]
-        behind = target < numbers[0] if rising else target > numbers[0]
+    numbers = [r.number for r in passed if not r.same_room(room) and signs.comparable(r, room)]
+    rising = signs.number_trend(numbers)
+    if rising is not None:
+        low, high = min(numbers), max(numbers)
+        ahead = target > high if rising else target < low
+        behind = target < low if rising else target > high
         trend = f"plates passed run {numbers[0]}..{numbers[-1]}"
         if ahead and "forward" in open_dirs and len(open_dirs) == 1:
             return "forward", f"{trend}, toward {room}: it is ahead"
         if behind:
-            return "back", f"{trend}, away from {room}: it is behind"
+            return "back", signs.goal_behind(passed, room) or f"{trend}, away from {room}: it is behind"
     arms = plates_by_direction(texts, room)
     gaps = {d: min(abs(r.number - target) for r in rs) for d, rs in arms.items() if d in open_dirs}
     if len(open_dirs) >= 2 and gaps:
@@ -230,6 +233,7 @@ corridors: a plain side wall scores ~0.1-0.15, an opening branch 0.3-1.2)."""
 
 APPROACH_FLOOR = 0.3  # front-camera floor (any distance) that lets the robot drive on to a junction
 SIGN_SPAN_SCALE = 10.0  # a 10-room range counts half a single room's line
+SIGN_TIE = 0.15  # a turn's sign vote within this share of straight on's is a tie: straight on
 PLATE_MIN_HEIGHT = 0.08  # a door plate this tall (image fraction) is within ~1.5 m
 PLATE_MIN_CENTRE_Y = 0.25  # plates hang at eye height; signs hang higher (top of the image)
 
@@ -299,9 +303,11 @@ def decide(
             return at_goal
         votes = dict.fromkeys(DIRECTIONS, 0.0)
         cited: dict[Direction, tuple[float, Sign]] = {}
-        for text in scene.texts:
+        passed = text_grammar.plates_from_notes(scene.notes)
+        others = signs.other_traffic(scene.texts, passed)  # boards for another way's traffic
+        for i, text in enumerate(scene.texts):
             sign = parse_sign(text)
-            if sign is None or not faces_traveller(text, sign_cameras):
+            if sign is None or not faces_traveller(text, sign_cameras) or i in others:
                 continue
             weight = text.confidence * (1.5 if text.camera == "front" else 1.0)
             if sign.lists(room):
@@ -311,6 +317,8 @@ def decide(
             else:
                 votes[sign.direction] -= 0.25 * weight  # the goal is not that way
         best = max(DIRECTIONS, key=lambda d: (votes[d], d == "forward"))
+        if best != "forward" and votes["forward"] > 0.0 and votes["forward"] >= (1 - SIGN_TIE) * votes[best]:
+            best = "forward"  # two lines list the goal about as well (wide ranges): straight on
         if votes[best] > 0.0 and best not in again:
             sign = cited[best][1]
             where = f"sign '{sign.text.text}' on the {sign.text.camera} camera lists room {room}"
@@ -348,9 +356,7 @@ def decide(
             )
         avoid = {d for d, v in votes.items() if v < 0.0}
         open_dirs = [d for d in open_dirs if d not in avoid] or open_dirs
-        by_number = number_direction(
-            room, scene.texts, text_grammar.plates_from_notes(scene.notes), open_dirs
-        )
+        by_number = number_direction(room, scene.texts, passed, open_dirs)
         if by_number is not None and by_number[0] not in again:
             way, why = by_number
             return RuleDecision(action_for(way, turn_degrees), why)

@@ -70,6 +70,15 @@ class MatcherSettings(Settings):
         "right wall (plate behind its door) the side camera sees the plate only once the door is "
         "~0.5 m ahead, so a narrower window is missed between two key frames",
     )
+    arrival_lead_speed_mps: float | None = Field(
+        default=0.4,
+        ge=0.0,
+        le=3.0,
+        description="the robot speed (odometry, executor/state) at which the whole arrival_lead_m "
+        "applies ahead of the robot; slower, the lead ahead shrinks in proportion (the robot "
+        "drives less far in System One's latency: just after a turn it would stop short of the "
+        "door); null or 0: always the whole lead",
+    )
     plate_height_m: float = Field(default=0.2, gt=0.02, le=1.0, description="a door plate's height")
     plate_door_offset_m: float = Field(
         default=0.75, ge=0.0, le=3.0, description="from a plate's centre to its door's centre, along the wall"
@@ -112,6 +121,12 @@ class MatcherSettings(Settings):
         description="with hold_on_turnover, a turnover seen while the robot held for the think in "
         "flight (the same place) is answered by that think's reply, not sent again; turn off when "
         "the executor creeps during turnovers (executor.turnover_behaviour: creep)",
+    )
+    turnover_on_numbers: bool = Field(
+        default=True,
+        description="while System One walks on, the door plates passed on this corridor (trip "
+        "memory) running away from the goal's number ask System Two (once a corridor): a dead "
+        "end ahead with the goal behind is turned back from early, not at its end wall",
     )
     pause_while_turning: bool = Field(
         default=True,

@@ -1,0 +1,125 @@
+"""Which OCR texts a traveller on this corridor should trust (pure functions over OCR text).
+
+Two cues a person uses without thinking about them:
+
+- **A sign board for the other traffic.** A junction's sign for those arriving from another
+  branch often hangs in view (on the far wall of the junction, or the opposite wall). Its
+  lines send the rooms this robot has just walked past somewhere ahead, left or right: a
+  sign never lists the rooms behind the reader. So a board (the lines of one sign, stacked in
+  one camera's image) with a line naming only rooms already passed on this corridor is for
+  someone else, and none of its lines is evidence (not even "the goal is not that way").
+- **A room number that cannot be on the goal's floor.** Door numbers are compared with the
+  goal's only when they could be its neighbours: as many digits, the same floor digit, the
+  same building part and wing letter where both have one. Anything else is another floor, or
+  OCR's misreading of a sign ('5172' of '517 ->', '28' of '208'), and says nothing about which
+  way the goal lies.
+
+The matcher's trip memory (what it remembers as signs) and the rule reasoner (what it votes
+with) both use them, so a board means the same to both.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+
+from iros.shared import text as grammar
+from iros.shared.messages import OcrText
+
+BOARD_GAP = 1.0  # lines of one board: stacked with at most this many line heights between them
+BOARD_OVERLAP = 0.5  # ... and overlapping in x by at least this share of the narrower line
+TREND_AGREEMENT = 0.75  # share of the steps between plates passed that must agree for a run
+
+
+def _same_board(a: OcrText, b: OcrText) -> bool:
+    if a.camera != b.camera:
+        return False
+    ax0, ay0, ax1, ay1 = a.box
+    bx0, by0, bx1, by1 = b.box
+    narrower = max(min(ax1 - ax0, bx1 - bx0), 1e-6)
+    if min(ax1, bx1) - max(ax0, bx0) < BOARD_OVERLAP * narrower:
+        return False
+    height = max(ay1 - ay0, by1 - by0, 1e-6)
+    gap = max(ay0, by0) - min(ay1, by1)  # negative where they overlap
+    return gap <= BOARD_GAP * height
+
+
+def boards(texts: Sequence[OcrText]) -> list[list[int]]:
+    """The texts grouped into sign boards (indices into ``texts``; a lone text is its own)."""
+    parent = list(range(len(texts)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(texts)):
+        for j in range(i + 1, len(texts)):
+            if _same_board(texts[i], texts[j]):
+                parent[root(i)] = root(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(texts)):
+        groups.setdefault(root(i), []).append(i)
+    return list(groups.values())
+
+
+def names_only_passed(text: str, passed: Sequence[grammar.Room]) -> bool:
+    """A sign line ('501-502 ->', '301 >') whose every room was passed on this corridor."""
+    reading = grammar.read(text)
+    if reading.kind != "sign" or not (reading.rooms or reading.ranges):
+        return False
+
+    def was_passed(room: grammar.Room) -> bool:
+        return any(room.same_room(p) for p in passed)
+
+    ends = [*reading.rooms, *(end for r in reading.ranges for end in (r.low, r.high))]
+    return all(was_passed(r) for r in ends)
+
+
+def other_traffic(texts: Sequence[OcrText], passed: Sequence[grammar.Room]) -> set[int]:
+    """Indices of the texts on boards meant for traffic from another way (module doc)."""
+    if not passed:
+        return set()
+    out: set[int] = set()
+    for board in boards(texts):
+        if any(names_only_passed(texts[i].text, passed) for i in board):
+            out.update(board)
+    return out
+
+
+def comparable(room: grammar.Room, goal: grammar.Room) -> bool:
+    """Whether door number ``room`` could be a neighbour of ``goal`` on its floor (module doc)."""
+    a = room.digits or str(room.number)
+    b = goal.digits or str(goal.number)
+    if len(a) != len(b) or (len(b) >= 3 and a[0] != b[0]):
+        return False
+    if room.building != goal.building:
+        return False
+    return not (room.prefix and goal.prefix and room.prefix != goal.prefix)
+
+
+def number_trend(numbers: Sequence[int]) -> bool | None:
+    """Whether door numbers read in passing order rise (True) or fall (False); None when they
+    do not tell: fewer than two, or steps that disagree more than TREND_AGREEMENT allows (a
+    corridor numbered side by side, or a misread, is not a run)."""
+    steps = [b - a for a, b in itertools.pairwise(numbers) if b != a]
+    if not steps:
+        return None
+    up = sum(1 for d in steps if d > 0)
+    down = len(steps) - up
+    if max(up, down) < TREND_AGREEMENT * len(steps):
+        return None
+    return up > down
+
+
+def goal_behind(passed: Sequence[grammar.Room], goal: grammar.Room) -> str | None:
+    """Why the goal lies behind, when the plates passed on this corridor (oldest first) run
+    away from its number and it is outside their run; None when they do not say so."""
+    run = [r.number for r in passed if comparable(r, goal) and not r.same_room(goal)]
+    rising = number_trend(run)
+    if rising is None:
+        return None
+    if (goal.number < min(run)) if rising else (goal.number > max(run)):
+        return f"plates passed run {run[0]}..{run[-1]}, away from {goal}: it is behind"
+    return None
