@@ -17,7 +17,8 @@ pytestmark = pytest.mark.unit
 
 
 def text(t: str, camera: str = "front") -> OcrText:
-    return OcrText(text=t, camera=camera, box=(0.4, 0.1, 0.6, 0.2), confidence=0.9)
+    box = (0.4, 0.1, 0.6, 0.2) if camera == "front" else (0.4, 0.4, 0.45, 0.45)  # sides: plates
+    return OcrText(text=t, camera=camera, box=box, confidence=0.9)
 
 
 def scene(seq: int, texts: list[OcrText], stamp: float | None = None) -> SceneDescription:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from iros.reasoner import rules
-from iros.shared.messages import Action, ActionKind, Goal
+from iros.shared.messages import Action, ActionKind, Goal, OcrText
 from iros.shared.text import PLATES_NOTE, parse_room, plates_from_notes
 from tests.reasoner.scenes import floor, ocr, scene, t_junction, wall
 
@@ -19,8 +19,15 @@ FORWARD = Action(kind=ActionKind.FORWARD)
 BACK = Action(kind=ActionKind.TURN_BACK)
 
 
+EYE = (0.45, 0.40, 0.5, 0.46)  # a door plate's box: at eye height (signs hang in the top of the image)
+
+
 def rooms(*labels: str) -> list:
     return [parse_room(x) for x in labels]
+
+
+def plate(label: str, camera: str) -> OcrText:
+    return ocr(label, camera=camera, box=EYE)
 
 
 @pytest.mark.parametrize(("passed", "open_dirs", "expected"), [
@@ -39,17 +46,17 @@ def test_numbers_passed_give_the_direction(
 
 
 def test_first_plate_of_each_arm_at_a_signless_crossing() -> None:
-    texts = [ocr("101", camera="left"), ocr("210", camera="right"), ocr("301", camera="front")]
+    texts = [plate("230", "left"), plate("210", "right"), plate("250", "front")]
     found = rules.number_direction(ROOM, texts, [], ["forward", "left", "right"])
     assert found is not None and found[0] == "right" and "nearest door numbers" in found[1]
     # an arm not read at all may hold it: a far miss on the arms read decides nothing
-    far = [ocr("510", camera="left")]
+    far = [plate("299", "left")]
     assert rules.number_direction(ROOM, far, [], ["left", "right"]) is None
 
 
 def test_decide_uses_numbers_when_no_sign_lists_the_goal() -> None:
     crossing = t_junction(None)
-    crossing = crossing.model_copy(update={"texts": [ocr("112", camera="left"), ocr("212", camera="right")]})
+    crossing = crossing.model_copy(update={"texts": [plate("232", "left"), plate("212", "right")]})
     assert rules.decide(GOAL, crossing).action == RIGHT
     # a sign listing the goal still wins over numbers
     signed = crossing.model_copy(update={"texts": [*crossing.texts, ocr("210-220 <-")]})
@@ -63,3 +70,64 @@ def test_decide_turns_back_when_the_plates_passed_run_away_from_the_goal() -> No
     toward = corridor.model_copy(update={"notes": [PLATES_NOTE + "206, 208, 210"]})
     assert rules.decide(GOAL, toward).action == FORWARD
     assert plates_from_notes(toward.notes) == rooms("206", "208", "210")
+
+
+# residential seed 0 in `iros eval` (goal 510): what OCR made of the junction's signs, in view
+# of the side cameras, beside the real first plates of the arms
+@pytest.mark.parametrize(("texts", "passed", "expected"), [
+    ([plate("504", "left"), plate("5172", "front")], [], "left"),  # 5172: '517 ->' misread
+    ([plate("504", "left"), plate("503-5172", "front")], [], "left"),  # a range, no plate
+    ([plate("504", "left"), plate("28", "front")], [], "left"),  # a digit lost
+    ([plate("504", "left"), plate("310", "front")], [], "left"),  # another floor's number
+    ([plate("504", "left"), plate("502", "front")], ["501", "502"], "left"),  # passed: no arm's
+    ([plate("504", "left"), ocr("509", camera="front", box=(0.4, 0.0, 0.5, 0.1))], [], "left"),  # a sign's
+    ([plate("504", "left"), plate("509", "front")], [], "forward"),
+])  # fmt: skip
+def test_arms_read_only_plausible_plates(texts: list[OcrText], passed: list[str], expected: str) -> None:
+    found = rules.number_direction(parse_room("510"), texts, rooms(*passed), ["forward", "left"])
+    assert found is not None and found[0] == expected, found
+
+
+def test_plates_passed_ignore_misreads_and_a_side_by_side_run() -> None:
+    room = parse_room("510")
+    # the trace of residential seed 0: '2' and '5176' of sign lines turned the run to 'behind'
+    assert rules.number_direction(room, [], rooms("507", "5176", "28"), ["forward"]) is None
+    # one side then the other (503, 504 then 503, 505): no run, no 'behind' from it
+    assert rules.number_direction(room, [], rooms("504", "503", "506", "505"), ["forward"]) is None
+
+
+def test_the_other_traffic_board_is_no_evidence() -> None:
+    # glass seed 0, goal 303: at the junction the far wall's board ('302-318 <', '301 ->' with its
+    # arrow misread) is for traffic from the left branch; 301 was passed. The robot's own sign
+    # says ahead.
+    goal = Goal(id="g", text="go to room 303")
+    crossing = t_junction(None)
+    spatial = [*crossing.spatial, floor("front", "front", "distant", 0.6)]
+    board = [
+        ocr("302-318<", box=(0.71, 0.0, 0.87, 0.2)),
+        ocr("301-)", box=(0.73, 0.09, 0.85, 0.24)),
+        ocr("Exit-)", box=(0.74, 0.18, 0.84, 0.3)),
+    ]
+    own = [ocr("307-321 <-", camera="right", box=(0.1, 0.0, 0.3, 0.1)),
+           ocr("302-318 ^", camera="right", box=(0.1, 0.1, 0.3, 0.2))]  # fmt: skip
+    passed = [PLATES_NOTE + "301"]
+    seen = crossing.model_copy(update={"spatial": spatial, "texts": board + own, "notes": passed})
+    decision = rules.decide(goal, seen)
+    assert decision.action == FORWARD and "302-318 ^" in decision.reason
+    # without the plates passed, the board cannot be told apart: its left arrow is read
+    unknown = seen.model_copy(update={"texts": board, "notes": []})
+    assert rules.decide(goal, unknown).action != FORWARD
+
+
+def test_two_wide_ranges_that_both_hold_the_goal_go_straight_on() -> None:
+    # textureless_a seed 0, goal 207: '204-226 <-' and '203-227 ^' on one board
+    goal = Goal(id="g", text="go to room 207")
+    crossing = t_junction(None)
+    spatial = [*crossing.spatial, floor("front", "front", "distant", 0.6)]
+    board = [ocr("204-226 <-", camera="right", box=(0.1, 0.0, 0.3, 0.1)),
+             ocr("203-227 ^", camera="right", box=(0.1, 0.1, 0.3, 0.2))]  # fmt: skip
+    seen = crossing.model_copy(update={"spatial": spatial, "texts": board})
+    assert rules.decide(goal, seen).action == FORWARD
+    # a clearly narrower line still wins: '205-209 <-'
+    narrow = [ocr("205-209 <-", camera="right", box=(0.1, 0.0, 0.3, 0.1)), board[1]]
+    assert rules.decide(goal, seen.model_copy(update={"texts": narrow})).action == LEFT

@@ -30,6 +30,15 @@ READINGS = [
     ("301-305 straight on", "sign", [], ["301-305"], "forward"),
     ("301-305", "sign", [], ["301-305"], None),  # a range lists rooms: never a door plate
     ("381-303 ->", "text", [], [], "right"),  # descending ends: a misread, neither range nor room
+    # rapidocr's misreads of sign lines in `iros eval` (residential, glass): never door plates
+    ("503-517-2", "sign", [], ["503-517"], None),  # the arrow '->' read as '-2'
+    ("503-5172", "sign", [], ["503-517"], None),  # ... as a digit on the high end
+    ("501-502-7", "sign", [], ["501-502"], None),
+    ("505-50", "text", [], [], None),  # the high end cut off at the image's edge
+    ("503-51", "text", [], [], None),
+    ("505-0", "text", [], [], None),
+    ("581-58SL", "text", [], [], None),
+    ("10-250", "plate", ["10-250"], [], None),  # a building-room id keeps its form
     ("Room 306", "plate", ["306"], [], None),
     ("306", "plate", ["306"], [], None),
     ("3O6", "plate", ["306"], [], None),  # letter O read inside a number

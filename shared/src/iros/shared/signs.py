@@ -28,6 +28,7 @@ from iros.shared.messages import OcrText
 
 BOARD_GAP = 1.0  # lines of one board: stacked with at most this many line heights between them
 BOARD_OVERLAP = 0.5  # ... and overlapping in x by at least this share of the narrower line
+PLATE_MIN_CENTRE_Y = 0.25  # plates hang at eye height; signs hang higher (top of the image)
 TREND_AGREEMENT = 0.75  # share of the steps between plates passed that must agree for a run
 
 
@@ -65,9 +66,10 @@ def boards(texts: Sequence[OcrText]) -> list[list[int]]:
 
 
 def names_only_passed(text: str, passed: Sequence[grammar.Room]) -> bool:
-    """A sign line ('501-502 ->', '301 >') whose every room was passed on this corridor."""
+    """A line ('501-502 ->', '301 >'; '301-)', its arrow misread) whose every room was passed
+    on this corridor."""
     reading = grammar.read(text)
-    if reading.kind != "sign" or not (reading.rooms or reading.ranges):
+    if not (reading.rooms or reading.ranges):
         return False
 
     def was_passed(room: grammar.Room) -> bool:
@@ -83,9 +85,18 @@ def other_traffic(texts: Sequence[OcrText], passed: Sequence[grammar.Room]) -> s
         return set()
     out: set[int] = set()
     for board in boards(texts):
+        lines = [grammar.read(texts[i].text) for i in board]
+        if not any(r.kind == "sign" for r in lines):
+            continue  # a door plate (or a plate and its name) is no board
         if any(names_only_passed(texts[i].text, passed) for i in board):
             out.update(board)
     return out
+
+
+def at_eye_height(text: OcrText) -> bool:
+    """A number read where door plates hang, not in the top of the image where signs do (a
+    sign line's fragment, '501' of '501-502 ->', is no door)."""
+    return (text.box[1] + text.box[3]) / 2 >= PLATE_MIN_CENTRE_Y
 
 
 def comparable(room: grammar.Room, goal: grammar.Room) -> bool:

@@ -90,7 +90,7 @@ class TripMemory:
     def _passed(self, now: float) -> list[str]:
         reads: dict[str, set[float]] = {}
         for s in self._this_leg(now):
-            if s.kind == "plate" and s.text.camera in PASSING_CAMERAS:
+            if s.kind == "plate" and s.text.camera in PASSING_CAMERAS and signs.at_eye_height(s.text):
                 for room in s.rooms:
                     reads.setdefault(room, set()).add(s.stamp)
         return [room for room, stamps in reads.items() if len(stamps) >= self.confirm_reads]

@@ -91,16 +91,19 @@ def is_door_plate(text: OcrText, room: Room) -> bool:
 _TOWARD: dict[str, Direction] = {"front": "forward", "left": "left", "right": "right"}
 
 
-def plates_by_direction(texts: Sequence[OcrText], room: Room) -> dict[Direction, list[Room]]:
-    """Door plates in view (not the goal's, and only numbers that could be its neighbours:
-    iros.shared.signs.comparable), by the way the camera that read them looks."""
+def plates_by_direction(
+    texts: Sequence[OcrText], room: Room, passed: Sequence[Room] = ()
+) -> dict[Direction, list[Room]]:
+    """Door plates in view, by the way the camera that read them looks: at eye height, not the
+    goal's, not one already passed, and only numbers that could be the goal's neighbours
+    (iros.shared.signs)."""
     out: dict[Direction, list[Room]] = {}
     for t in texts:
         reading = text_grammar.read(t.text)
-        if reading.kind != "plate":
+        if reading.kind != "plate" or not signs.at_eye_height(t):
             continue
         for r in reading.rooms:
-            if r.same_room(room) or not signs.comparable(r, room):
+            if r.same_room(room) or not signs.comparable(r, room) or any(r.same_room(p) for p in passed):
                 continue
             out.setdefault(_TOWARD[t.camera], []).append(r)
     return out
@@ -127,15 +130,15 @@ def number_direction(
             return "forward", f"{trend}, toward {room}: it is ahead"
         if behind:
             return "back", signs.goal_behind(passed, room) or f"{trend}, away from {room}: it is behind"
-    arms = plates_by_direction(texts, room)
+    arms = plates_by_direction(texts, room, passed)
     gaps = {d: min(abs(r.number - target) for r in rs) for d, rs in arms.items() if d in open_dirs}
     if len(open_dirs) >= 2 and gaps:
         best = min(gaps, key=lambda d: gaps[d])
         others = [g for d, g in gaps.items() if d != best]
         unseen = [d for d in open_dirs if d not in gaps]
         # the nearest numbers, clearly nearer than every other arm's (an arm with no plate read
-        # may hold the goal too: only a near miss, within one hundred, decides against it)
-        if (not others or gaps[best] < min(others)) and (not unseen or gaps[best] < 100):
+        # may hold the goal too: only a near miss decides against it)
+        if (not others or gaps[best] < min(others)) and (not unseen or gaps[best] <= NEAR_NUMBERS):
             seen = ", ".join(f"{d}: {min(arms[d], key=lambda r: abs(r.number - target))}" for d in gaps)
             return best, f"no sign lists {room}; nearest door numbers by arm ({seen}) point {best}"
     return None
@@ -233,9 +236,10 @@ corridors: a plain side wall scores ~0.1-0.15, an opening branch 0.3-1.2)."""
 
 APPROACH_FLOOR = 0.3  # front-camera floor (any distance) that lets the robot drive on to a junction
 SIGN_SPAN_SCALE = 10.0  # a 10-room range counts half a single room's line
+NEAR_NUMBERS = 20  # an arm's first plate this close to the goal's number outweighs an arm unread
 SIGN_TIE = 0.15  # a turn's sign vote within this share of straight on's is a tie: straight on
 PLATE_MIN_HEIGHT = 0.08  # a door plate this tall (image fraction) is within ~1.5 m
-PLATE_MIN_CENTRE_Y = 0.25  # plates hang at eye height; signs hang higher (top of the image)
+PLATE_MIN_CENTRE_Y = signs.PLATE_MIN_CENTRE_Y
 
 
 def action_for(direction: Direction, turn_degrees: int = 90) -> Action:

@@ -1,0 +1,95 @@
+"""Which OCR texts a traveller should trust (iros.shared.signs), table-driven.
+
+The board rows are rapidocr's readings in `iros eval` (glass seed 0, residential seed 0): the
+junction's sign for traffic arriving from the other branch hangs in view of the front and
+right cameras, and sends the rooms just passed 'right' or 'ahead'.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from iros.shared.messages import OcrText
+from iros.shared.signs import boards, comparable, goal_behind, number_trend, other_traffic
+from iros.shared.text import parse_room
+
+pytestmark = pytest.mark.unit
+
+
+def text(t: str, camera: str, box: tuple[float, float, float, float]) -> OcrText:
+    return OcrText(text=t, camera=camera, box=box, confidence=0.9)
+
+
+def rooms(*labels: str) -> list:
+    return [parse_room(x) for x in labels]
+
+
+# glass seed 0 at its first junction, 301 passed: the far wall's board ('302-318 <', '301 ->'
+# with its arrow misread, 'Exit ->') is for traffic from the left branch; the right camera's
+# '302-318' (the robot's own sign, its arrow unread) is another board.
+GLASS = [
+    text("302-318<", "front", (0.71, 0.0, 0.87, 0.2)),
+    text("301-)", "front", (0.73, 0.09, 0.85, 0.24)),
+    text("Exit-)", "front", (0.74, 0.18, 0.84, 0.3)),
+    text("308", "left", (0.59, 0.43, 0.63, 0.48)),
+    text("→TE-0", "right", (0.0, 0.16, 0.1, 0.27)),
+    text("302-318", "right", (0.0, 0.22, 0.09, 0.33)),
+]
+
+
+def test_boards_group_stacked_lines_of_one_camera() -> None:
+    assert sorted(sorted(b) for b in boards(GLASS)) == [[0, 1, 2], [3], [4, 5]]
+
+
+@pytest.mark.parametrize(("texts", "passed", "expected"), [
+    (GLASS, ["301"], {0, 1, 2}),
+    (GLASS, [], set()),  # nothing passed yet: no board can be told for the other traffic
+    (GLASS, ["301", "302"], {0, 1, 2}),  # '302-318' lists rooms not passed (303..318)
+    # residential seed 0: '501-502 ->' over '505-507 <-', 501 and 502 passed
+    ([text("505-507<-", "right", (0.15, 0.0, 0.33, 0.17)),
+      text("501-502->", "right", (0.15, 0.08, 0.33, 0.23))], ["501", "502"], {0, 1}),
+    # only one end of the range passed: the line lists rooms ahead too, the board is the robot's
+    ([text("501-509->", "right", (0.15, 0.08, 0.33, 0.23)), text("511 ^", "right", (0.15, 0.0, 0.33, 0.1))],
+     ["501", "502"], set()),
+    # a door plate passed is no board, even with its name under it
+    ([text("301", "right", (0.4, 0.4, 0.5, 0.45)), text("OFFICE", "right", (0.4, 0.46, 0.5, 0.5))],
+     ["301"], set()),
+])  # fmt: skip
+def test_other_traffic(texts: list[OcrText], passed: list[str], expected: set[int]) -> None:
+    assert other_traffic(texts, rooms(*passed)) == expected
+
+
+@pytest.mark.parametrize(("room", "goal", "expected"), [
+    ("504", "510", True),
+    ("581", "510", True),  # a misread of 501 looks like a neighbour: two-frame confirmation's job
+    ("28", "207", False),  # a digit lost
+    ("5172", "510", False),  # a digit gained (an arrow read as '2')
+    ("310", "510", False),  # another floor
+    ("A305", "A310", True),
+    ("B305", "A310", False),  # another wing
+    ("305", "A310", True),  # a wing not printed
+    ("32-076", "32-079", True),
+    ("E14-102", "32-079", False),
+])  # fmt: skip
+def test_comparable(room: str, goal: str, expected: bool) -> None:
+    assert comparable(parse_room(room), parse_room(goal)) is expected
+
+
+@pytest.mark.parametrize(("numbers", "expected"), [
+    ([501, 502, 503], True),
+    ([230, 226, 222], False),
+    ([508, 509, 511, 510, 512], True),  # 3 of 4 steps agree
+    ([503, 510, 504, 511], None),  # side by side: up, down, up
+    ([505], None),
+    ([505, 505], None),
+])  # fmt: skip
+def test_number_trend(numbers: list[int], expected: bool | None) -> None:
+    assert number_trend(numbers) is expected
+
+
+def test_goal_behind() -> None:
+    assert goal_behind(rooms("305", "306"), parse_room("301")) is not None
+    assert goal_behind(rooms("305", "306"), parse_room("309")) is None  # ahead
+    assert goal_behind(rooms("305", "306"), parse_room("305")) is None  # one plate of the run left
+    # misreads and other floors are not a run
+    assert goal_behind(rooms("305", "28", "3061"), parse_room("301")) is None
