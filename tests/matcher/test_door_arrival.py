@@ -60,3 +60,16 @@ def test_check_arrival_with_door_geometry() -> None:
     assert check.arrived and "its door +0.6" in check.reason
     other = scene([plate("right", -0.1, text="305 ->")])
     assert not check_arrival(other, "306", threshold=0.8, door=GEOMETRY).arrived
+
+
+@pytest.mark.parametrize(("door_ahead", "lead_share", "arrives"), [
+    (1.09, 1.0, True),  # at cruise speed the robot drives ~0.6 m on before it stops
+    (1.09, 0.25, False),  # just after a turn it is slow and would stop 1.09 m short
+    (0.7, 0.25, True),
+    (0.5, 0.0, True),  # standing: the tolerance alone
+    (-0.8, 0.0, True),  # a door just passed keeps the whole lead behind
+])  # fmt: skip
+def test_the_lead_ahead_scales_with_the_speed(door_ahead: float, lead_share: float, arrives: bool) -> None:
+    ok, offset = at_door(plate("left", door_ahead + 0.75), GEOMETRY, lead_share=lead_share)
+    assert offset == pytest.approx(door_ahead, abs=0.02)
+    assert ok is arrives

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from iros.matcher.embedding import CachedEmbedder
-from iros.matcher.trip import Phase, PublishDecision, Rejected, RequestTable, SendThink, Trip
+from iros.matcher.trip import Phase, PublishDecision, Rejected, RequestTable, SendThink, Speedometer, Trip
 from iros.shared.config import MatcherSettings
-from iros.shared.messages import Action, ActionKind, Decision, Goal, OcrText
+from iros.shared.messages import Action, ActionKind, Decision, ExecutorState, Goal, OcrText, Pose2D
 from tests.matcher.samples import frame_set
 from tests.matcher.scenes import (
     FORWARD,
@@ -21,6 +21,7 @@ from tests.matcher.scenes import (
     table,
     walls,
 )
+from tests.plates import plate
 
 pytestmark = pytest.mark.unit
 GOAL = Goal(id="g-1", text="go to room 306", destination_text="306")
@@ -245,3 +246,56 @@ def test_scenes_are_not_decided_while_the_executor_turns(minilm: CachedEmbedder)
     (decision,) = decisions(trip.on_scene(corridor(seq=3)))
     assert decision.action == FORWARD
     assert thinks(trip.on_scene(t_junction(seq=4)))
+
+
+def test_speedometer_from_odometry() -> None:
+    meter = Speedometer(window_s=0.5)
+    assert meter.speed_mps is None
+    for k in range(10):  # 0.4 m/s
+        meter.on_pose(k * 0.1, Pose2D(x=0.04 * k, y=0.0, yaw=0.0))
+    assert meter.speed_mps == pytest.approx(0.4, abs=1e-6)
+    for k in range(10, 20):  # standing after a stop
+        meter.on_pose(k * 0.1, Pose2D(x=0.36, y=0.0, yaw=0.0))
+    assert meter.speed_mps == pytest.approx(0.0, abs=1e-6)
+
+
+def test_arrival_lead_follows_the_odometry_speed(minilm: CachedEmbedder) -> None:
+    # the door 1.09 m ahead (plate on the left wall): arrival at cruise speed, not crawling
+    door = plate("left", 1.09 + 0.75)
+    for speed, arrives in ((0.4, True), (0.1, False)):
+        trip, request = started(minilm)
+        trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+        for k in range(6):
+            pose = Pose2D(x=speed * 0.1 * k, y=0.0, yaw=0.0)
+            trip.on_executor_state(ExecutorState(stamp=2.0 + 0.1 * k, state="Forward", pose=pose))
+        found = decisions(trip.on_scene(scene(3, walls(), [door])))
+        assert any(d.source == "arrival" for d in found) is arrives, speed
+
+
+def test_plates_passed_running_away_ask_system_two_once(minilm: CachedEmbedder) -> None:
+    # dead_end_behind: walking away from 306 past 311, 312: System One would walk on to the end
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def beside(label: str, camera: str) -> OcrText:
+        return OcrText(text=label, camera=camera, box=(0.4, 0.4, 0.45, 0.46), confidence=0.9)
+
+    ahead = corridor().spatial
+    seq = 10
+    effects: list = []
+    for label, camera in (("311", "left"), ("311", "left"), ("312", "right"), ("312", "right")):
+        seq += 1
+        effects = trip.on_scene(scene(seq, ahead, [beside(label, camera)]))
+    (think,) = thinks(effects)
+    held = [e.decision for e in effects if isinstance(e, PublishDecision) and not e.final]
+    assert held and "it is behind" in held[0].reason
+    # answered, the same corridor does not ask again
+    trip.on_think_reply(think.request.request_id, None, "timeout", "x")
+    again = trip.on_scene(scene(seq + 1, ahead, [beside("313", "left")]))
+    assert not thinks(again) and decisions(again)[0].action == FORWARD
+    # toward the goal: no question
+    trip2, request2 = started(minilm)
+    trip2.on_table_reply(request2.request.request_id, TURNS, None, now=1.0)
+    for k, label in enumerate(("301", "301", "302", "302")):
+        out = trip2.on_scene(scene(20 + k, ahead, [beside(label, "left")]))
+        assert not thinks(out)
