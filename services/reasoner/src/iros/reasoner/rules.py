@@ -4,9 +4,13 @@ It reads only what would be in the VLM's prompt as text — the goal, the destin
 OCR results such as ``A301-A310 <-`` and System One's spatial facts — never the simulator's
 ground truth. Its order of evidence is a person's: the goal's door plate close by means
 arrived; a sign whose room range holds the goal points the way (turn when that side is open,
-else keep approaching the junction); a far plate of the goal draws the robot toward it;
-otherwise straight on while the corridor goes on, else the open side with the most floor,
-else turn back. It has no memory of the trip, so it cannot know that a goal lies behind.
+else keep approaching the junction; two lines that list it about as narrowly: straight on),
+unless its board lists only rooms already passed (it faces traffic from another way); a far
+plate of the goal draws the robot toward it; then door numbers (the plates passed, the first
+plate of each arm; only numbers that could be the goal's neighbours); otherwise straight on
+while the corridor goes on, else the open side with the most floor, else turn back. What it
+knows of the trip comes in the matcher's notes (signs out of view, plates passed, the ways
+already taken from a junction).
 """
 
 from __future__ import annotations
