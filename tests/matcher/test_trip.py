@@ -283,7 +283,8 @@ def test_plates_passed_running_away_ask_system_two_once(minilm: CachedEmbedder) 
     ahead = corridor().spatial
     seq = 10
     effects: list = []
-    for label, camera in (("311", "left"), ("311", "left"), ("312", "right"), ("312", "right")):
+    reads = [("311", "left"), ("311", "left"), ("312", "right"), ("312", "right"), ("313", "left")]
+    for label, camera in [*reads, ("313", "left")]:
         seq += 1
         effects = trip.on_scene(scene(seq, ahead, [beside(label, camera)]))
     (think,) = thinks(effects)
@@ -291,11 +292,11 @@ def test_plates_passed_running_away_ask_system_two_once(minilm: CachedEmbedder) 
     assert held and "it is behind" in held[0].reason
     # answered, the same corridor does not ask again
     trip.on_think_reply(think.request.request_id, None, "timeout", "x")
-    again = trip.on_scene(scene(seq + 1, ahead, [beside("313", "left")]))
+    again = trip.on_scene(scene(seq + 1, ahead, [beside("314", "right")]))
     assert not thinks(again) and decisions(again)[0].action == FORWARD
     # toward the goal: no question
     trip2, request2 = started(minilm)
     trip2.on_table_reply(request2.request.request_id, TURNS, None, now=1.0)
-    for k, label in enumerate(("301", "301", "302", "302")):
+    for k, label in enumerate(("301", "301", "302", "302", "303", "303")):
         out = trip2.on_scene(scene(20 + k, ahead, [beside(label, "left")]))
         assert not thinks(out)

@@ -34,7 +34,8 @@ def plate(label: str, camera: str) -> OcrText:
     (["201", "203", "205"], ["forward"], "forward"),  # climbing toward 214
     (["230", "226", "222"], ["forward"], "forward"),  # falling toward 214
     (["220", "222", "224"], ["forward"], "back"),  # climbing away: it is behind
-    (["210", "208"], ["forward", "left"], "back"),
+    (["212", "210", "208"], ["forward", "left"], "back"),
+    (["210", "208"], ["forward", "left"], None),  # two plates (across the corridor?) are no run
     (["205"], ["forward"], None),  # one plate gives no direction
     ([], ["forward"], None),
 ])  # fmt: skip

@@ -82,14 +82,15 @@ def test_comparable(room: str, goal: str, expected: bool) -> None:
     ([503, 510, 504, 511], None),  # side by side: up, down, up
     ([505], None),
     ([505, 505], None),
+    ([102, 101], None),  # signless_crossing: two plates across the corridor, read 102 first
 ])  # fmt: skip
 def test_number_trend(numbers: list[int], expected: bool | None) -> None:
     assert number_trend(numbers) is expected
 
 
 def test_goal_behind() -> None:
-    assert goal_behind(rooms("305", "306"), parse_room("301")) is not None
-    assert goal_behind(rooms("305", "306"), parse_room("309")) is None  # ahead
-    assert goal_behind(rooms("305", "306"), parse_room("305")) is None  # one plate of the run left
+    assert goal_behind(rooms("305", "306", "307"), parse_room("301")) is not None
+    assert goal_behind(rooms("305", "306", "307"), parse_room("309")) is None  # ahead
+    assert goal_behind(rooms("305", "306"), parse_room("301")) is None  # two plates: no run yet
     # misreads and other floors are not a run
     assert goal_behind(rooms("305", "28", "3061"), parse_room("301")) is None

@@ -112,10 +112,12 @@ def comparable(room: grammar.Room, goal: grammar.Room) -> bool:
 
 def number_trend(numbers: Sequence[int]) -> bool | None:
     """Whether door numbers read in passing order rise (True) or fall (False); None when they
-    do not tell: fewer than two, or steps that disagree more than TREND_AGREEMENT allows (a
-    corridor numbered side by side, or a misread, is not a run)."""
+    do not tell: fewer than three (two plates across the corridor are read in either order:
+    101 on the left at 3 m and 102 on the right at 5.5 m often come 102 first), or steps that
+    disagree more than TREND_AGREEMENT allows (a corridor numbered side by side, or a misread,
+    is not a run)."""
     steps = [b - a for a, b in itertools.pairwise(numbers) if b != a]
-    if not steps:
+    if len(steps) < 2:
         return None
     up = sum(1 for d in steps if d > 0)
     down = len(steps) - up
