@@ -115,3 +115,19 @@ def test_the_trip_hands_the_ways_taken_from_a_junction_to_system_two(minilm: Cac
     at(0.3, math.pi, 20.0)  # back at the junction, heading west
     again = next(e for e in trip.on_scene(scene(21, [])) if isinstance(e, SendThink))
     assert ways_from_notes(again.request.scene.notes) == ["forward", "back"]
+
+
+def test_another_ways_sign_board_is_not_remembered() -> None:
+    # glass seed 0: 301 passed, then the junction's far wall shows the board for traffic from
+    # the left branch ('302-318 <' over '301 ->'); the robot's own sign ('302-318 ^') is kept
+    memory = TripMemory(keep_s=30.0)
+    for k in (1, 2):
+        memory.on_scene(scene(k, [text("301", camera="right")]))
+
+    def line(t: str, box: tuple[float, float, float, float]) -> OcrText:
+        return OcrText(text=t, camera="front", box=box, confidence=0.9)
+
+    board = [line("302-318 <", (0.7, 0.0, 0.85, 0.1)), line("301 ->", (0.7, 0.1, 0.85, 0.2))]
+    own = [line("302-318 ^", (0.1, 0.0, 0.25, 0.1))]
+    memory.on_scene(scene(3, board + own))
+    assert [t.text for t in memory.recall(scene(4, [])).texts] == ["302-318 ^"]
