@@ -24,24 +24,18 @@ SETTINGS = EvalSettings(system_two_s=(2.0, 2.0), table_s=(2.0, 2.0), width=640, 
 
 CASES = [
     ("late_sign_t", "205"),  # (1) the junction's sign is out of view when the branches open
-    # Known gaps (issue 16 stays open), measured with this file's settings. Strict: once fixed,
-    # these turn red and lose the mark.
-    pytest.param(
-        "signless_crossing",
-        "122",  # (2) no signs: the first plate of each arm
-        marks=pytest.mark.xfail(
-            reason="measured: arrives (System One) 1.09 m short of the door: the arrival window "
-            "(tolerance 0.65 + lead 0.6 m) assumes cruise speed, and just after the turn the robot "
-            "stops at once",
-            strict=True,
-        ),
-    ),
+    # Known gap (issue 16 stays open), measured with this file's settings. Strict: once fixed,
+    # it turns red and loses the mark.
+    # (2) no signs: the first plate of each arm (measured: 11.7 m for 12.6 m, 0.93 m from the
+    # door; the arrival lead now follows the odometry speed)
+    ("signless_crossing", "122"),
     pytest.param(
         "dead_end_behind",
         "301",  # (3) a dead end ahead, the goal behind
         marks=pytest.mark.xfail(
-            reason="measured: arrives, but 15.9 m for a 4.0 m route: the plates passed (305, 306) "
-            "say 'behind' only ~6 m into the dead end",
+            reason="measured: arrives, but 15.1 m for a 4.0 m route: a run of plates passed needs "
+            "three plates (two across the corridor come in either order), so 305, 306, 307 say "
+            "'behind' only ~5 m into the dead end (with two plates: 12.9 m, still over 10 m)",
             strict=True,
         ),
     ),
