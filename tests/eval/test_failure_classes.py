@@ -24,11 +24,11 @@ SETTINGS = EvalSettings(system_two_s=(2.0, 2.0), table_s=(2.0, 2.0), width=640, 
 
 CASES = [
     ("late_sign_t", "205"),  # (1) the junction's sign is out of view when the branches open
-    # Known gap (issue 16 stays open), measured with this file's settings. Strict: once fixed,
-    # it turns red and loses the mark.
     # (2) no signs: the first plate of each arm (measured: 11.7 m for 12.6 m, 0.93 m from the
     # door; the arrival lead now follows the odometry speed)
     ("signless_crossing", "122"),
+    # Known gap (issue 16 stays open), measured with this file's settings. Strict: once fixed,
+    # it turns red and loses the mark.
     pytest.param(
         "dead_end_behind",
         "301",  # (3) a dead end ahead, the goal behind
