@@ -17,7 +17,8 @@ pytestmark = pytest.mark.unit
 
 
 def text(t: str, camera: str = "front") -> OcrText:
-    return OcrText(text=t, camera=camera, box=(0.4, 0.1, 0.6, 0.2), confidence=0.9)
+    box = (0.4, 0.1, 0.6, 0.2) if camera == "front" else (0.4, 0.4, 0.45, 0.45)  # sides: plates
+    return OcrText(text=t, camera=camera, box=box, confidence=0.9)
 
 
 def scene(seq: int, texts: list[OcrText], stamp: float | None = None) -> SceneDescription:
@@ -30,9 +31,12 @@ def scene(seq: int, texts: list[OcrText], stamp: float | None = None) -> SceneDe
 def test_a_sign_read_before_the_corner_is_recalled_at_the_corner() -> None:
     memory = TripMemory(keep_s=30.0)
     memory.on_scene(scene(1, [text("301-310 <-"), text("SEMINAR")]))
-    memory.on_scene(scene(2, [text("303", camera="right")]))
-    memory.on_scene(scene(3, [text("305", camera="left")]))
-    corner = memory.recall(scene(4, []))
+    memory.on_scene(scene(2, [text("303", camera="right"), text("309", camera="front")]))
+    memory.on_scene(scene(3, [text("303", camera="right"), text("305", camera="left")]))
+    memory.on_scene(scene(4, [text("305", camera="left"), text("3O8", camera="left")], stamp=3.5))
+    corner = memory.recall(scene(5, [], stamp=4.0))
+    # passed: read beside the robot (a side camera) on two key frames; 309 is only ahead so far,
+    # and '3O8' (308) was read once
     assert [t.text for t in corner.texts] == ["301-310 <-"]  # posters are not remembered
     assert [str(r) for r in plates_from_notes(corner.notes)] == ["303", "305"]
     assert any("out of view now" in n for n in corner.notes)
@@ -111,3 +115,19 @@ def test_the_trip_hands_the_ways_taken_from_a_junction_to_system_two(minilm: Cac
     at(0.3, math.pi, 20.0)  # back at the junction, heading west
     again = next(e for e in trip.on_scene(scene(21, [])) if isinstance(e, SendThink))
     assert ways_from_notes(again.request.scene.notes) == ["forward", "back"]
+
+
+def test_another_ways_sign_board_is_not_remembered() -> None:
+    # glass seed 0: 301 passed, then the junction's far wall shows the board for traffic from
+    # the left branch ('302-318 <' over '301 ->'); the robot's own sign ('302-318 ^') is kept
+    memory = TripMemory(keep_s=30.0)
+    for k in (1, 2):
+        memory.on_scene(scene(k, [text("301", camera="right")]))
+
+    def line(t: str, box: tuple[float, float, float, float]) -> OcrText:
+        return OcrText(text=t, camera="front", box=box, confidence=0.9)
+
+    board = [line("302-318 <", (0.7, 0.0, 0.85, 0.1)), line("301 ->", (0.7, 0.1, 0.85, 0.2))]
+    own = [line("302-318 ^", (0.1, 0.0, 0.25, 0.1))]
+    memory.on_scene(scene(3, board + own))
+    assert [t.text for t in memory.recall(scene(4, [])).texts] == ["302-318 ^"]
