@@ -111,3 +111,25 @@ def test_ocr_reads_sign_ranges_with_their_arrows(ocr) -> None:
     texts = [t.replace(" ", "") for t in _read(ocr, front["front"].rgb)]
     assert "301-303->" in texts  # the rooms back towards the entrance are to the right
     assert any(t.startswith("305-307<") for t in texts)
+
+
+def test_a_partial_rendering_completed_later_is_the_full_rendering() -> None:
+    # the eval renders the front camera for the executor and the sides only when perception
+    # takes the frame set: the same noise frame, so the images are one rendering's
+    b = make_building("tiny")
+    pose = Pose(4.0, 0.0, 0.1)
+    full_world = SimWorld(b, pose=pose, rig=CameraRig.default(160, 120), noise_seed=3)
+    full_world.render()  # one frame in, so the noise frame index is not 0
+    full = full_world.render()
+    parts = SimWorld(b, pose=pose, rig=CameraRig.default(160, 120), noise_seed=3)
+    parts.render(("front",))
+    frame = parts.rendered
+    front = parts.render(("front",))
+    assert list(front) == ["front"] and parts.rendered == frame + 1
+    sides = parts.render(("left", "right"), frame=frame)
+    assert parts.rendered == frame + 1  # completing a frame starts no new one
+    for name, view in {**front, **sides}.items():
+        assert np.array_equal(view.rgb, full[name].rgb), name
+        assert np.array_equal(view.labels, full[name].labels), name
+    # a new frame has a new noise pattern on the same pose
+    assert not np.array_equal(parts.render(("front",))["front"].rgb, full["front"].rgb)

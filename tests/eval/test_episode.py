@@ -81,3 +81,29 @@ def test_vlm_only_keeps_the_last_action_between_inferences_and_stop_and_wait_doe
     assert len(between) > len(moving.frames) // 2
     assert all(not f.turnover_taken for f in between)
     assert any(f.decided == "Forward" for f in between)
+
+
+def test_only_the_oracle_variant_reads_the_simulators_label_images(cores) -> None:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    from iros.camera.sim.world import CameraRig, SimWorld
+    from iros.shared.images import decode_camera
+
+    oracle = VARIANTS["iros_gt_masks"]
+    assert [v.name for v in VARIANTS.values() if v.segmentation is not None] == ["iros_gt_masks"]
+    assert cores.config.perception.segmentation == "effnet"  # the offline default: the trained segmenter
+    assert cores.segmenter_for(oracle).name == "sim_labels"
+    for variant in VARIANTS.values():
+        if variant is not oracle:
+            assert cores.segmenter_for(variant).name == "effnet", variant.name
+    # the oracle's masks are the label images; the headline's are the segmenter's own
+    building = make_building("tiny")
+    world = SimWorld(building, pose=building.start_pose, rig=CameraRig.default(160, 120))
+    frames = world.frame_set(1, 0.0)
+    images = [decode_camera(c) for c in frames.cameras]
+    views = world.render()
+    truth = [views[c.camera].labels for c in frames.cameras]
+    masks = cores.segmenter_for(oracle).segment(images, frames.cameras)
+    assert all(np.array_equal(m, t) for m, t in zip(masks, truth, strict=True))
+    learned = cores.segmenter_for(VARIANTS["iros"]).segment(images, frames.cameras)
+    assert not all(np.array_equal(m, t) for m, t in zip(learned, truth, strict=True))

@@ -222,3 +222,24 @@ def test_the_paper_table_compares_the_same_definitions() -> None:
     table = "\n".join(main_table(s))
     assert "needed-turnover recall per frame (paper's definition)" in table
     assert "Budget: 2 episodes = 1 routes" in budget_line([iros, vlm], 600.0, 2)
+
+
+def test_the_oracle_row_is_named_and_sits_next_to_the_headline() -> None:
+    from dataclasses import replace
+
+    from iros.eval.report import main_table, paper_table, summaries
+    from iros.eval.settings import EvalSettings
+
+    iros = episode([frame(1)], [decision(1, "system1", 0.8)], success=False)
+    oracle = replace(iros, variant="iros_gt_masks", success=True)
+    vlm = replace(iros, variant="vlm_only", frames=[], decisions=[])
+    s = summaries([oracle, vlm, iros])  # the order runs were merged in does not matter
+    assert list(s) == ["vlm_only", "iros", "iros_gt_masks"]
+    rows = main_table(s)[2:]
+    assert rows[1].startswith("| IROS full")
+    assert rows[2].startswith("| IROS with ground-truth masks (oracle) |")
+    text = "\n".join(paper_table(s, EvalSettings(), [oracle, vlm, iros]))
+    row = next(r for r in text.splitlines() if "IROS with ground-truth masks (oracle)" in r)
+    assert "1/1 (100.0 %" in row and "--variants iros_gt_masks" in row
+    headline = next(r for r in text.splitlines() if r.startswith("| episode success, IROS |"))
+    assert "0/1 (0.0 %" in headline  # the headline is the trained segmenter's run, not the oracle's

@@ -31,7 +31,7 @@ import itertools
 import time
 import zlib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from iros.camera.sim.building import Building
@@ -54,6 +54,7 @@ from iros.matcher.trip import (
     answer_for_held,
 )
 from iros.perception.pipeline import Perception, Result
+from iros.perception.segmentation import Segmenter, SimLabelSegmenter
 from iros.reasoner.backends import Backend, RuleBackend
 from iros.shared.config import Config
 from iros.shared.messages import (
@@ -79,6 +80,12 @@ class Cores:
     perception: Perception  # its backends; each episode builds its own Perception around them
     embedder: TextEmbedder
     backend: Backend
+    oracle: Segmenter = field(default_factory=SimLabelSegmenter)
+
+    def segmenter_for(self, variant: Variant) -> Segmenter:
+        """The config's segmenter, or the simulator's label images for the oracle variant
+        (``Variant.segmentation = "sim_labels"``; no other variant ever gets them)."""
+        return self.oracle if variant.segmentation == "sim_labels" else self.perception.segmenter
 
 
 @dataclass(frozen=True)
@@ -216,9 +223,13 @@ def run_episode(
     world = SimWorld(building, pose=building.start_pose, rig=rig, noise_seed=spec.seed)
     front = rig.camera("front")
     front_pinhole = pinhole(front.intrinsics(), front.width, front.height)
-    p_settings = config.perception.model_copy(update={"kfc_threshold": variant.kfc_threshold})
+    p_update: dict[str, Any] = {"kfc_threshold": variant.kfc_threshold}
+    if variant.segmentation is not None:
+        p_update["segmentation"] = variant.segmentation
+    p_settings = config.perception.model_copy(update=p_update)
     base = cores.perception
-    perception = Perception(base.encoder, base.segmenter, base.ocr, p_settings, base.clock, names=base.names)
+    segmenter = cores.segmenter_for(variant)
+    perception = Perception(base.encoder, segmenter, base.ocr, p_settings, base.clock, names=base.names)
     executor = ExecutorCore(config.executor)
     alive = frozenset(config.executor.required_services)
     latency = LatencyModel(settings, seed=stable_seed(spec.preset, spec.goal, spec.seed, variant.name))
@@ -325,6 +336,7 @@ def run_episode(
     next_camera_t = 0.0
     views: CameraViews | None = None
     views_pose: Pose | None = None
+    views_frame = 0
     perception_free_at = 0.0
     last_nonkey_views: CameraViews | None = None
     path: list[tuple[float, float, float]] = []
@@ -333,11 +345,19 @@ def run_episode(
     was_collided = False
     front_cache: tuple[Any, Any] | None = None
 
-    def current_views() -> CameraViews:
-        nonlocal views, views_pose
+    def current_views(names: tuple[CameraName, ...] | None = None) -> CameraViews:
+        """The views at this pose (all cameras, or ``names``): the executor's analysis needs
+        only the front one, perception the three; the rest of a frame set is rendered when
+        perception asks, as the same noise frame, so the views are those of one rendering."""
+        nonlocal views, views_pose, views_frame
         if views is None or world.pose != views_pose:
-            views = world.render()
-            views_pose = world.pose
+            views, views_pose, views_frame = {}, world.pose, world.rendered
+            views.update(world.render(names))
+            return views
+        missing = [c.name for c in rig.cameras if c.name not in views and (names is None or c.name in names)]
+        if missing:
+            views.update(world.render(missing, frame=views_frame))
+            views = {c.name: views[c.name] for c in rig.cameras if c.name in views}  # the rig's order
         return views
 
     def perceive(now: float, seq: int) -> None:
@@ -425,7 +445,7 @@ def run_episode(
             camera_seq += 1
             next_camera_t += camera_period
             if executor.analysis_due(now):
-                shown = current_views()
+                shown = current_views(("front",))
                 front_cache = offer_front(
                     executor, camera_seq, shown["front"].rgb, front_pinhole, now, front_cache
                 )

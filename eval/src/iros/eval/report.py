@@ -26,6 +26,10 @@ PAPER = {
 }
 
 
+# The oracle row: IROS on the simulator's ground-truth masks (settings.VARIANTS).
+ORACLE = "iros_gt_masks"
+
+
 def pct(value: float | None, digits: int = 1) -> str:
     return "–" if value is None else f"{value * 100:.{digits}f} %"
 
@@ -53,7 +57,10 @@ def summaries(records: Sequence[EpisodeRecord]) -> dict[str, Summary]:
     by_variant: dict[str, list[EpisodeRecord]] = {}
     for r in records:
         by_variant.setdefault(r.variant, []).append(r)
-    return {name: summarise(name, rs) for name, rs in by_variant.items()}
+    # the declared order (the oracle row next to the headline), whatever order the runs came in
+    order = {name: i for i, name in enumerate(VARIANTS)}
+    names = sorted(by_variant, key=lambda n: order.get(n, len(order)))
+    return {name: summarise(name, by_variant[name]) for name in names}
 
 
 def travel_time_reduction(
@@ -144,7 +151,7 @@ def paper_table(
     s: Mapping[str, Summary], settings: EvalSettings, records: Sequence[EpisodeRecord] = ()
 ) -> list[str]:
     """Ours next to the paper, each row with the paper's definition (DESIGN.md §6)."""
-    iros, vlm = s.get("iros"), s.get("vlm_only")
+    iros, vlm, oracle = s.get("iros"), s.get("vlm_only"), s.get(ORACLE)
     paired = paired_reduction(records, limit_s=time_limit(settings))
     latency_note = (
         f"modelled: System One {settings.system_one_s[0]:g}-{settings.system_one_s[1]:g} s, "
@@ -204,6 +211,13 @@ def paper_table(
             pct(PAPER["success_iros"]),
             rate(iros.success) if iros else "–",
             f"offline defaults + {latency_note} (time limit)",
+        ),
+        (
+            f"episode success, {_title(ORACLE)}",
+            "not run (a real camera has no ground-truth masks)",
+            rate(oracle.success) if oracle else "–",
+            f"`--variants {ORACLE}`: the simulator's label images in place of the trained segmenter "
+            f"(the only configuration that reads them), everything else as IROS; {latency_note}",
         ),
         (
             "episode success, VLM-only",
@@ -304,7 +318,7 @@ def write_plots(
     plots.occupancy_bars({n: x.occupancy for n, x in s.items()}, p)
     written.append(p)
     for name, x in s.items():
-        if name in ("iros", "iros_noaug"):
+        if name in ("iros", ORACLE, "iros_noaug"):
             p = out / f"confusion_{name}.png"
             plots.confusion_plot(x.confusion, p, f"Turnover confusion per key frame — {_title(name)}")
             written.append(p)

@@ -29,6 +29,9 @@ class Variant:
     # VLM-only modes: between inferences the robot keeps executing the last action (the
     # paper's baseline), or stops and waits for each answer (``stop_and_wait``).
     stop_and_wait: bool = False
+    # Perception's segmentation backend for this variant alone (None: the config's). Only the
+    # oracle row sets it: ``sim_labels`` reads the simulator's label images.
+    segmentation: Literal["sim_labels"] | None = None
 
 
 VARIANTS: dict[str, Variant] = {
@@ -40,6 +43,14 @@ VARIANTS: dict[str, Variant] = {
             "vlm_only_stop", "vlm_only", 1.0, True, "VLM-only, stop-and-wait (stops for every answer)", True
         ),
         Variant("iros", "iros", 0.45, True, "IROS full (KFC 45 %)"),
+        Variant(
+            "iros_gt_masks",
+            "iros",
+            0.45,
+            True,
+            "IROS with ground-truth masks (oracle)",
+            segmentation="sim_labels",
+        ),
         Variant("iros_noaug", "iros", 0.45, False, "IROS without augmentation"),
         Variant("iros_kfc30", "iros", 0.30, True, "IROS, KFC 30 %"),
         Variant("iros_kfc60", "iros", 0.60, True, "IROS, KFC 60 %"),

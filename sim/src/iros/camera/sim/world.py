@@ -11,6 +11,7 @@ ultrasonic ranges.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -244,27 +245,37 @@ class SimWorld:
         assert self.pose is not None
         return visible_vanishing_points(self.building.walls, self.pose, cam.pinhole())
 
-    def render(self) -> dict[CameraName, View]:
+    def render(
+        self, names: Collection[CameraName] | None = None, frame: int | None = None
+    ) -> dict[CameraName, View]:
+        """Every camera's view, or only those in ``names``.
+
+        ``frame``: the noise frame of an earlier ``render`` at this pose to complete (its
+        other cameras), so the views are exactly those one full rendering would have given;
+        None starts a new frame. A front-only rendering followed by the sides costs one.
+        """
         assert self.pose is not None
         style = self.building.style
-        cams = list(self.rig.cameras)
+        indexed = [(k, c) for k, c in enumerate(self.rig.cameras) if names is None or c.name in names]
         images = render_views(
             self.building.walls,
             self.building.atlas,
             self.building.wall_height,
             self.pose,
-            [c.pinhole() for c in cams],
+            [c.pinhole() for _, c in indexed],
             (style.brightness, style.fog_m, style.ambient),
         )
+        index = self.rendered if frame is None else frame
         views: dict[CameraName, View] = {}
-        for k, (cam, img) in enumerate(zip(cams, images, strict=False)):
-            rgb = self._add_noise(img.rgb, k)
+        for (k, cam), img in zip(indexed, images, strict=True):
+            rgb = self._add_noise(img.rgb, k, index)
             vps = self.vanishing_points(cam)
             views[cam.name] = View(cam, rgb, img.labels, img.depth, vps[0] if vps else None, tuple(vps))
-        self.rendered += 1
+        if frame is None:
+            self.rendered += 1
         return views
 
-    def _add_noise(self, rgb: np.ndarray, camera_index: int) -> np.ndarray:
+    def _add_noise(self, rgb: np.ndarray, camera_index: int, frame: int) -> np.ndarray:
         sigma = self.building.style.noise_sigma
         if sigma <= 0:
             return rgb
@@ -279,7 +290,7 @@ class SimWorld:
             )
             self._noise[(h, w)] = tiles
         # a different window of the noise tile per frame and camera: noise changes frame to frame
-        k = self.rendered * 3 + camera_index
+        k = frame * 3 + camera_index
         oy, ox = (k * 37) % 64, (k * 23 + k // 64) % 64
         pos, neg = tiles
         # saturating uint8 add/subtract: no wrap-around at black or white
