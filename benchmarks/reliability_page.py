@@ -139,9 +139,21 @@ def table(figures: Sequence[Figure]) -> list[str]:
     return lines
 
 
-def page(figures: Sequence[Figure], command: str, machine: str, notes: str) -> str:
+def read_outcomes(folder: Path) -> dict[str, str]:
+    """Each run's pytest outcome (``run-*.outcome``: its summary line, e.g. '13 passed in 301s')."""
+    return {p.stem: p.read_text().strip() for p in sorted(folder.glob("run-*.outcome"))}
+
+
+def page(
+    figures: Sequence[Figure],
+    command: str,
+    machine: str,
+    notes: str,
+    outcomes: dict[str, str] | None = None,
+) -> str:
     runs = sorted({f.run for f in figures})
-    dates = ", ".join(run_date(r) for r in runs)
+    outcomes = outcomes or {}
+    dates = ", ".join(run_date(r) + (f": {outcomes[r]}" if r in outcomes else "") for r in runs)
     lines = [
         "# Reliability: faults injected for real",
         "",
@@ -182,16 +194,52 @@ def machine_line() -> str:
     )
 
 
+SUMMARY = re.compile(r"^=*\s*(\d+ (passed|failed|error|skipped).*? in [\d.]+s.*?)\s*=*$")
+
+
 def run_suite(out: Path, selection: Iterable[str], timeout_s: int) -> tuple[Path, int]:
+    """One run of the suite; its FIGURE lines go to ``run-<UTC>.jsonl`` and its pytest summary
+    line (or the timeout) to ``run-<UTC>.outcome``, so the page says how each run ended."""
     stamp = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     path = out / f"run-{stamp}.jsonl"
     env = os.environ | {"IROS_RELIABILITY_FIGURES": str(path), "HF_HUB_OFFLINE": "1"}
     cmd = [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider", *selection]
+    outcome = f"timed out after {timeout_s} s"
+    rc = -1
     try:
-        rc = subprocess.run(cmd, cwd=ROOT, env=env, timeout=timeout_s, check=False).returncode
-    except subprocess.TimeoutExpired:
-        rc = -1
+        with subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True) as proc:
+            assert proc.stdout is not None
+            try:
+                for line in _lines_until(proc, timeout_s):
+                    print(line, end="", flush=True)  # the run's output as it comes
+                    m = SUMMARY.match(line.strip())
+                    if m:
+                        outcome = m[1]
+                rc = proc.wait()
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    except OSError as exc:
+        outcome = f"did not start ({exc})"
+    if rc != 0 and not outcome.startswith(("timed", "did")) and "failed" not in outcome:
+        outcome += f" (exit {rc})"
+    path.with_suffix(".outcome").write_text(outcome + "\n")
     return path, rc
+
+
+def _lines_until(proc: subprocess.Popen[str], timeout_s: int) -> Iterable[str]:
+    """The process's stdout lines; TimeoutExpired once ``timeout_s`` have passed."""
+    import threading
+
+    timer = threading.Timer(timeout_s, proc.kill)
+    timer.start()
+    try:
+        assert proc.stdout is not None
+        yield from proc.stdout
+    finally:
+        expired = not timer.is_alive()
+        timer.cancel()
+    if expired:
+        raise subprocess.TimeoutExpired(proc.args, timeout_s)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -220,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reliability_page: no FIGURE lines in {folder}/run-*.jsonl", file=sys.stderr)
         return 2
     notes = args.notes.read_text() if args.notes.is_file() else ""
-    args.docs.write_text(page(figures, command.strip(), machine_line(), notes))
+    args.docs.write_text(page(figures, command.strip(), machine_line(), notes, read_outcomes(folder)))
     print(f"reliability_page: {len({f.run for f in figures})} run(s), {len(figures)} figures -> {args.docs}")
     return 0
 

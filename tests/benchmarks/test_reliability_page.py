@@ -70,3 +70,35 @@ def test_the_command_renders_a_folder_of_runs(tmp_path: Path) -> None:
     assert f"python benchmarks/reliability_page.py --from {tmp_path}" in text
     assert "| router down |" in text and "## What the tests exposed" in text
     assert reliability_page.main(["--from", str(tmp_path / "empty"), "--docs", str(docs)]) == 2
+
+
+def test_each_run_says_how_it_ended_passed_failed_or_timed_out(tmp_path: Path) -> None:
+    # a real pytest run of a tiny suite: its summary line lands in run-*.outcome and the page
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    (suite / "test_tiny.py").write_text(
+        "import time\n"
+        "def test_ok():\n    pass\n"
+        "def test_bad():\n    assert False\n"
+        "def test_also_ok():\n    time.sleep(0.1)\n"
+    )
+    out = tmp_path / "out"
+    out.mkdir()
+    path, rc = reliability_page.run_suite(out, [str(suite)], 120)
+    assert rc == 1
+    outcome = path.with_suffix(".outcome").read_text()
+    assert outcome.startswith("1 failed, 2 passed in "), outcome
+    _write(out, path.stem, [_line("SIGKILL perception", "stop latency", 0.01, 2.1)])
+    text = reliability_page.page(
+        reliability_page.read_runs(out), "cmd", "a machine", "", reliability_page.read_outcomes(out)
+    )
+    assert f"- runs: 1 ({reliability_page.run_date(path.stem)}: 1 failed, 2 passed in " in text
+
+
+def test_a_run_past_its_time_is_stopped_and_says_so(tmp_path: Path) -> None:
+    suite = tmp_path / "suite"
+    suite.mkdir()
+    (suite / "test_slow.py").write_text("import time\ndef test_slow():\n    time.sleep(60)\n")
+    path, rc = reliability_page.run_suite(tmp_path, [str(suite)], 5)
+    assert rc == -1
+    assert path.with_suffix(".outcome").read_text().strip() == "timed out after 5 s"
