@@ -47,7 +47,7 @@ class Bench:
     title: str
     script: str
     args: dict[str, list[str]]  # per budget
-    timeout_s: int
+    timeout_s: int  # on an idle 2-core CPU; scaled by TIMEOUT_SCALE (a cap, not a measurement)
     plot: bool = False
 
 
@@ -123,6 +123,10 @@ BENCHES: tuple[Bench, ...] = (
     ),
 )  # fmt: skip
 
+# The machine is shared (other test suites, evals): a loaded one takes several times longer,
+# and a cap that fires loses a section. IROS_BENCH_TIMEOUT_SCALE overrides it.
+TIMEOUT_SCALE = float(os.environ.get("IROS_BENCH_TIMEOUT_SCALE", "3"))
+
 NOISE = re.compile(r"^(Loading weights|\s*rep \d+/\d+ done|wall time|models built|  \w+/\w+: total)")
 
 
@@ -181,14 +185,15 @@ def run_bench(bench: Bench, budget: str, out: Path, started: float) -> tuple[dic
         cmd += ["--plot", str(out / f"{bench.name}_cdf.png")]
     env = os.environ | {"HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1"}
     t0 = time.perf_counter()
+    cap = round(bench.timeout_s * TIMEOUT_SCALE)
     try:
         proc = subprocess.run(
-            cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=bench.timeout_s, check=False
+            cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=cap, check=False
         )
         rc, stdout, stderr = proc.returncode, proc.stdout, proc.stderr
     except subprocess.TimeoutExpired as exc:
         rc, stdout = -1, (exc.stdout or b"").decode() if isinstance(exc.stdout, bytes) else (exc.stdout or "")
-        stderr = f"timed out after {bench.timeout_s} s"
+        stderr = f"timed out after {cap} s"
     took = time.perf_counter() - t0
     (out / f"{bench.name}.md").write_text(stdout)
     data = json.loads(json_path.read_text()) if rc == 0 and json_path.is_file() else None

@@ -21,7 +21,11 @@ The same classes the services wrap — :class:`~iros.perception.pipeline.Percept
 While the robot stands still the simulator's last rendering is reused (the view is the
 same; only the sensor noise pattern would change), and a frame that perception already
 found to be no key frame is not processed again until perception's refresh interval is
-due (``perception.kfc_max_interval_s``): both only save time.
+due (``perception.kfc_max_interval_s``); the executor's analysis (5 Hz) renders only the
+front camera, and the side cameras of that pose are rendered, as the same noise frame, only
+when perception takes the frame set (a VLM-only run perceives once per System Two answer, so
+two thirds of its rendering went to images nobody looked at). All three only save time: the
+episode is the same, image for image.
 """
 
 from __future__ import annotations
