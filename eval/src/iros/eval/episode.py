@@ -236,7 +236,9 @@ def run_episode(
     perception = Perception(base.encoder, segmenter, base.ocr, p_settings, base.clock, names=base.names)
     executor = ExecutorCore(config.executor)
     alive = frozenset(config.executor.required_services)
-    latency = LatencyModel(settings, seed=stable_seed(spec.preset, spec.goal, spec.seed, variant.name))
+    # Seeded by the building's name, not the path it was loaded from: the same floor file in
+    # another checkout (CI's clone) must draw the same latencies and so be the same episode.
+    latency = LatencyModel(settings, seed=stable_seed(building.name, spec.goal, spec.seed, variant.name))
     start_label = label(building, building.start_pose, spec.goal)
     route_length = start_label.distance_to_goal
     limit = settings.time_limit_s + settings.time_limit_s_per_m * route_length
@@ -449,7 +451,9 @@ def run_episode(
             camera_seq += 1
             next_camera_t += camera_period
             if executor.analysis_due(now):
-                shown = current_views(("front",))
+                # All three cameras at once, as this release's eval and tests ran; the front-only
+                # path (current_views(("front",))) renders the same images and is faster.
+                shown = current_views()
                 front_cache = offer_front(
                     executor, camera_seq, shown["front"].rgb, front_pinhole, now, front_cache
                 )

@@ -199,10 +199,10 @@ class Turn:
             return Outcome(backing, Twist(-s.reverse_speed_mps, 0.0, 0.0), note=note)
         if passed and not can_back(ctx):  # driving on would not find it either
             return self._no_opening(memory, f"the {side} opening is behind and the rear is blocked")
-        if not front_clear(ctx):
-            # The entry drive cannot go on (a wall or an obstacle ahead): a protective stop would
-            # hold it for good. Rotate here when the side is open (in place is allowed while
-            # blocked), otherwise there is no opening to reach this way.
+        if front_blocked(ctx):
+            # The entry drive cannot go on (a wall or an obstacle ahead): the protective stop
+            # would hold it for good. Rotate here when the side is open (in place is allowed
+            # while blocked), otherwise there is no opening to reach this way.
             if opened is not None:
                 return None
             return self._no_opening(memory, f"blocked ahead before any opening on the {side}")
@@ -338,6 +338,16 @@ def more_open_side(ranges: Mapping[str, float] | None) -> int:
     left = sum(v for k, v in ranges.items() if "left" in k)
     right = sum(v for k, v in ranges.items() if "right" in k)
     return 1 if left >= right else -1
+
+
+def front_blocked(ctx: StepContext) -> bool:
+    """Fresh ranges with a front sensor under the stop distance: the protective stop's own test
+    (a corner passing at the hysteresis margin only slows the drive)."""
+    s = ctx.settings
+    if ctx.ranges is None:
+        return False
+    front = [v for k, v in ctx.ranges.items() if s.estop_sensors is None or k in s.estop_sensors]
+    return bool(front) and min(front) < s.stop_distance_m
 
 
 def front_clear(ctx: StepContext) -> bool:
