@@ -287,8 +287,10 @@ def main() -> int:
             note = what
             if step == "optimized-full" and f"{ocr_name}/optimized-full-fp32" not in results:
                 # no native half precision: this step is the parallel stages alone, in float32
-                kind, note = "scheduling", next(w for st, w, *_ in LADDER if st == "optimized-full-fp32") + (
-                    "; the shipped defaults (no native bf16 on this CPU: float32, no precision step)"
+                kind, note = (
+                    "scheduling",
+                    next(w for st, w, *_ in LADDER if st == "optimized-full-fp32")
+                    + ("; the shipped defaults (no native bf16 on this CPU: float32, no precision step)"),
                 )
             ladder[ocr_name].append(
                 {"step": step, "what": note, "kind": kind, "total_median_ms": ms,

@@ -48,6 +48,8 @@ def image_size_for(tokens_per_image: int) -> int:
     if side * side != tokens_per_image:
         raise SystemExit(f"--tokens-per-image must be a square (16, 64, 256), got {tokens_per_image}")
     return max(64, PATCH_SIZE * side)
+
+
 MODELS = {
     "gemma3-270m": "text tower of google/gemma-3-270m (18 layers, hidden 640)",
     "toy": "toy text tower (6 layers, hidden 512)",
