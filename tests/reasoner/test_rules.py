@@ -9,7 +9,7 @@ from iros.reasoner.backends import RuleBackend
 from iros.shared import text as text_grammar
 from iros.shared.config import ReasonerSettings
 from iros.shared.doors import DoorGeometry
-from iros.shared.messages import Action, ActionKind, Goal, ThinkRequest
+from iros.shared.messages import Action, ActionKind, Goal, SceneDescription, ThinkRequest
 from tests.plates import plate
 from tests.reasoner.scenes import GOAL, floor, ocr, scene, t_junction, wall
 
@@ -117,10 +117,9 @@ def test_with_the_door_geometry_the_goal_plate_means_arrival_only_beside_its_doo
     assert passed.action == Action(kind=ActionKind.TURN_BACK) and "passed" in passed.reason
 
 
-def test_a_way_already_taken_from_the_junction_is_not_taken_again() -> None:
-    # Back at a junction from a dead end (the matcher's junction note): forward leads back to
-    # the start, back to the dead end; the open right is the way not yet tried.
-    s = scene(
+def forward_and_right_open() -> SceneDescription:
+    """Floor ahead and to the right, a wall on the left."""
+    return scene(
         [
             floor("front", "front", "distant", 0.5),
             floor("front", "down", "immediate", 0.6),
@@ -128,6 +127,12 @@ def test_a_way_already_taken_from_the_junction_is_not_taken_again() -> None:
             wall("left", "front"),
         ]
     )
+
+
+def test_a_way_already_taken_from_the_junction_is_not_taken_again() -> None:
+    # Back at a junction from a dead end (the matcher's junction note): forward leads back to
+    # the start, back to the dead end; the open right is the way not yet tried.
+    s = forward_and_right_open()
     assert rules.decide(GOAL, s).action == FORWARD  # a first visit: the corridor goes on
     note = text_grammar.JUNCTION_NOTE + "forward, back"
     again = rules.decide(GOAL, s.model_copy(update={"notes": [note]}))
@@ -140,14 +145,7 @@ def test_a_way_already_taken_from_the_junction_is_not_taken_again() -> None:
 def test_blocked_ahead_by_the_executors_protective_stop_never_answers_forward() -> None:
     # Seen under load: after a recovery the robot faced a wall at 0.34 m, the camera still saw
     # floor ahead, System Two said "the corridor goes on ahead" and the robot held for good.
-    s = scene(
-        [
-            floor("front", "front", "distant", 0.5),
-            floor("front", "down", "immediate", 0.6),
-            floor("right", "front", "distant", 0.35),
-            wall("left", "front"),
-        ]
-    )
+    s = forward_and_right_open()
     assert rules.decide(GOAL, s).action == FORWARD
     blocked = s.model_copy(update={"notes": [text_grammar.BLOCKED_NOTE]})
     assert rules.decide(GOAL, blocked).action == RIGHT  # the open side

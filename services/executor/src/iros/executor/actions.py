@@ -27,6 +27,7 @@ from typing import Literal
 from iros.executor.fsm import ActionRegistry, ActionRequest, Outcome, Status, StepContext
 from iros.executor.limits import STOP, Twist
 from iros.executor.pid import PidGains, PidState, SettleTimer, pid_step
+from iros.executor.safety import nearest_of
 from iros.executor.vp_tracker import SelectionRule, VpTrack, select_track
 from iros.shared.config.executor import ExecutorSettings
 
@@ -343,20 +344,17 @@ def more_open_side(ranges: Mapping[str, float] | None) -> int:
 def front_blocked(ctx: StepContext) -> bool:
     """Fresh ranges with a front sensor under the stop distance: the protective stop's own test
     (a corner passing at the hysteresis margin only slows the drive)."""
-    s = ctx.settings
     if ctx.ranges is None:
         return False
-    front = [v for k, v in ctx.ranges.items() if s.estop_sensors is None or k in s.estop_sensors]
-    return bool(front) and min(front) < s.stop_distance_m
+    return nearest_of(ctx.ranges, ctx.settings.estop_sensors) < ctx.settings.stop_distance_m
 
 
 def front_clear(ctx: StepContext) -> bool:
     """Fresh ranges and every front sensor past the stop distance and its hysteresis."""
     s = ctx.settings
-    if ctx.ranges is None:
+    if ctx.ranges is None or not ctx.ranges:
         return False
-    front = [v for k, v in ctx.ranges.items() if s.estop_sensors is None or k in s.estop_sensors]
-    return bool(front) and min(front) >= s.stop_distance_m + s.estop_clear_margin_m
+    return nearest_of(ctx.ranges, s.estop_sensors) >= s.stop_distance_m + s.estop_clear_margin_m
 
 
 class Recover:

@@ -44,7 +44,15 @@ from iros.executor.fsm import (
 )
 from iros.executor.limits import STOP, LimitError, MotionLimits, Twist, apply_limits
 from iros.executor.pid import PidState, pid_step
-from iros.executor.vp_tracker import TrackerState, VpCandidate, predict, select_track, update_tracks
+from iros.executor.vp_tracker import (
+    TrackerState,
+    VpCandidate,
+    predict,
+    rotate_candidates,
+    select_track,
+    update_tracks,
+    wrap_angle,
+)
 from iros.shared.config.executor import ExecutorSettings
 from iros.shared.messages import ActionKind, Decision, ExecutorState, Pose2D, RangeReading, VelocityCommand
 
@@ -52,10 +60,6 @@ TURNS = ("cw", "ccw", "turn_back", RECOVER)  # atomic: finished before another m
 MAX_DT_S = 0.5
 PACE_SMOOTHING = 0.3  # weight of the newest heartbeat interval in the running mean
 YAW_HISTORY = 128  # steps of (time, yaw) kept to correct late frames (6.4 s at 20 Hz)
-
-
-def _wrap(angle: float) -> float:
-    return math.atan2(math.sin(angle), math.cos(angle))
 
 
 def _turned_since(history: tuple[tuple[float, float], ...], at: float | None, oldest: float) -> float:
@@ -68,7 +72,7 @@ def _turned_since(history: tuple[tuple[float, float], ...], at: float | None, ol
         if t > at:
             break
         then = yaw
-    return _wrap(history[-1][1] - then)
+    return wrap_angle(history[-1][1] - then)
 
 
 SEQ_POSES_KEPT = 256  # frame seq -> odometry, for decisions that arrive late
@@ -302,7 +306,7 @@ class Controller:
                 rejected.append("bad_vp")
             turned = _turned_since(yaw_history, inputs.front.captured_at, now - s.frame_age_max_s)
             if turned:  # where those VPs are now, after the rotation since the capture
-                good = [replace(c, bearing=_wrap(c.bearing - turned)) for c in good]
+                good = rotate_candidates(good, turned)
             tracker = update_tracks(tracker, good, now, s.vp)
 
         verdict = safety.verdict(sstate, now, s)

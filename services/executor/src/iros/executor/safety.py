@@ -22,6 +22,7 @@ caller's monotonic clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -64,9 +65,14 @@ def nearest_range(reading: RangeReading, sensors: list[str] | None) -> float:
     A reading that has none of the named sensors falls back to all of its sensors: a
     misnamed sensor must not switch the e-stop off.
     """
-    values = [v for k, v in reading.ranges_m.items() if sensors is None or k in sensors]
+    return nearest_of(reading.ranges_m, sensors)
+
+
+def nearest_of(ranges: Mapping[str, float], sensors: list[str] | None) -> float:
+    """:func:`nearest_range` on a plain sensor -> range mapping (what a behaviour sees)."""
+    values = [v for k, v in ranges.items() if sensors is None or k in sensors]
     if not values:
-        values = list(reading.ranges_m.values())
+        values = list(ranges.values())
     return min(values, default=math.inf)
 
 

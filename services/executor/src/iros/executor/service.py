@@ -121,9 +121,9 @@ def run(node: Node) -> None:
                 if event.inbox is decisions:
                     core.offer_decision(event.message)
                 elif event.inbox is frames:
-                    # the frames' age from their wall stamp (the wire's clock); turned into the
-                    # monotonic clock at once and capped (executor.frame_age_max_s) for a skew
-                    age = min(max(0.0, time.time() - event.message.stamp), s.frame_age_max_s)
+                    # the frames' age from their wall stamp (the wire's clock), turned into the
+                    # monotonic clock at once; the controller caps it (executor.frame_age_max_s)
+                    age = max(0.0, time.time() - event.message.stamp)
                     core.offer_frames(event.message, now, age_s=age)
                 elif event.inbox is ranges:
                     core.offer_range(event.message)

@@ -239,15 +239,20 @@ class TrackerState:
         return next((t for t in self.tracks if t.id == track_id), None) if track_id is not None else None
 
 
-def _wrap(angle: float) -> float:
+def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def rotate_candidates(candidates: Iterable[VpCandidate], yaw_delta: float) -> list[VpCandidate]:
+    """Where a frame's VPs are after a rotation of the robot since the frame (CCW positive)."""
+    return [replace(c, bearing=wrap_angle(c.bearing - yaw_delta)) for c in candidates]
 
 
 def predict(state: TrackerState, yaw_delta: float) -> TrackerState:
     """Shift every track by a rotation of the robot (CCW positive) without a new frame."""
     if yaw_delta == 0.0:
         return state
-    tracks = tuple(replace(t, bearing=_wrap(t.bearing - yaw_delta)) for t in state.tracks)
+    tracks = tuple(replace(t, bearing=wrap_angle(t.bearing - yaw_delta)) for t in state.tracks)
     return replace(state, tracks=tracks)
 
 
@@ -263,7 +268,7 @@ def update_tracks(
     cands = [c for c in candidates if math.isfinite(c.bearing) and math.isfinite(c.elevation)]
     gate = math.radians(settings.match_deg)
     pairs = sorted(
-        (abs(_wrap(c.bearing - t.bearing)) + 0.5 * abs(c.elevation - t.elevation), ti, ci)
+        (abs(wrap_angle(c.bearing - t.bearing)) + 0.5 * abs(c.elevation - t.elevation), ti, ci)
         for ti, t in enumerate(state.tracks)
         for ci, c in enumerate(cands)
     )
