@@ -82,3 +82,4 @@ def test_demo_arrives_beside_a_cpu_load_without_latches_or_escalation_storms(tmp
     # asked again during one standstill only for a changed view, never the same scene twice
     again = matcher.get("escalation.asked_again_while_stopped", 0)
     assert again <= matcher.get("escalation.scene_changes", 0), matcher
+    assert report["system2_beyond_bound"] == 0, matcher

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 
 from iros.reasoner import rules
-from iros.reasoner.backends import RuleBackend
+from iros.reasoner.backends import RuleBackend, memory_cues
 from iros.shared import text as text_grammar
 from iros.shared.config import ReasonerSettings
 from iros.shared.doors import DoorGeometry
-from iros.shared.messages import Action, ActionKind, Goal, SceneDescription, ThinkRequest
+from iros.shared.messages import Action, ActionKind, Goal, OcrText, SceneDescription, ThinkRequest
 from tests.plates import plate
 from tests.reasoner.scenes import GOAL, floor, ocr, scene, t_junction, wall
 
@@ -57,6 +57,35 @@ def test_two_lines_listing_the_goal_the_narrower_range_wins() -> None:
     s = s.model_copy(update={"texts": [wide, narrow]})
     decision = rules.decide(GOAL, s)
     assert decision.action == RIGHT and "305-308" in decision.reason
+
+
+@pytest.mark.parametrize(
+    ("named", "spanning", "expected"),
+    [
+        # the simulator's tiny junction: both lines span 306, only the left one writes it out
+        (ocr("304-306 <-"), ocr("305-307 ^"), LEFT),
+        # ... read by the right camera passing the board, the named line remembered from afar
+        (ocr("304-306 <-", confidence=0.6), ocr("305-307 ^", camera="right", confidence=0.95), LEFT),
+        # a narrow spanning line does not outweigh a wide one that names the goal
+        (ocr("306-329 ->"), ocr("305-307 ^"), RIGHT),
+    ],
+)
+def test_a_line_that_writes_the_goal_out_beats_one_whose_range_only_spans_it(
+    named: OcrText, spanning: OcrText, expected: Action
+) -> None:
+    s = t_junction(None)
+    spatial = [f for f in s.spatial if not (f.camera == "front" and f.side == "front")]
+    s = s.model_copy(
+        update={"spatial": [*spatial, floor("front", "front", "distant", 0.5)], "texts": [spanning, named]}
+    )
+    decision = rules.decide(GOAL, s)
+    assert decision.action == expected and named.text in decision.reason
+
+
+def test_the_vlm_is_told_how_to_read_two_lines_that_span_the_goal() -> None:
+    cue = "writes the goal's number out"
+    assert any(cue in c for c in memory_cues([], ["304-306 <-", "305-307 ^"]))
+    assert not any(cue in c for c in memory_cues([], ["304-306 <-", "306"]))  # one range: no cue
 
 
 def test_other_wing_prefix_does_not_count() -> None:

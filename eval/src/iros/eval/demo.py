@@ -301,6 +301,7 @@ def _report(
         "system2_asked_again_while_stopped": progress.counters.get("matcher", {}).get(
             "escalation.asked_again_while_stopped", 0
         ),
+        "system2_beyond_bound": _beyond_bound(progress.counters.get("matcher", {})),
         "stop_episodes": progress.counters.get("matcher", {}).get("escalation.stop_episodes", 0),
         "counters": progress.counters,
         "load_share": getattr(args, "load", 0.0),
@@ -391,6 +392,7 @@ def summarise(reports: list[dict[str, Any]], runs: int, load: float) -> dict[str
         "system2_requests_while_stopped": total("system2_requests_while_stopped"),
         "system2_suppressed_while_stopped": total("system2_suppressed_while_stopped"),
         "system2_asked_again_while_stopped": total("system2_asked_again_while_stopped"),
+        "system2_beyond_bound": total("system2_beyond_bound"),
         "stop_episodes": total("stop_episodes"),
         "per_run": [
             {
@@ -407,6 +409,7 @@ def summarise(reports: list[dict[str, Any]], runs: int, load: float) -> dict[str
                     "system2_requests_while_stopped",
                     "system2_asked_again_while_stopped",
                     "system2_suppressed_while_stopped",
+                    "system2_beyond_bound",
                     "stop_episodes",
                 )
             }
@@ -424,8 +427,8 @@ def summary_table(summary: dict[str, Any]) -> str:
     t, r = summary["arrival_time_s"], summary["route_ratio"]
     head = (
         "| load | arrived | arrival time median / worst | route ratio median / worst | collisions | "
-        "protective stops | recoveries | e-stop latches | System Two asks (while stopped; again in the "
-        "same stop; not asked) |"
+        "protective stops | recoveries | e-stop latches | System Two asks (while stopped; again in a "
+        "stop for a changed view; same view not asked again) | asks beyond once per stop and view |"
     )
     row = (
         f"| {summary['load_share']:.0%} | {summary['arrived']}/{summary['runs']} | "
@@ -433,9 +436,18 @@ def summary_table(summary: dict[str, Any]) -> str:
         f"{fmt(r['median'])} / {fmt(r['worst'])} | {summary['collisions']} | "
         f"{summary['protective_stops']} | {summary['recoveries']} | {summary['estop_latches']} | "
         f"{summary['system2_requests']} ({summary['system2_requests_while_stopped']}; "
-        f"{summary['system2_asked_again_while_stopped']}; {summary['system2_suppressed_while_stopped']}) |"
+        f"{summary['system2_asked_again_while_stopped']}; {summary['system2_suppressed_while_stopped']}) | "
+        f"{summary.get('system2_beyond_bound', '-')} |"
     )
-    return "\n".join([head, "|" + "---|" * 9, row])
+    return "\n".join([head, "|" + "---|" * 10, row])
+
+
+def _beyond_bound(matcher: dict[str, int]) -> int:
+    """System Two asks beyond the bound (once per stop episode and changed view): asks again
+    within a standstill that neither a changed view nor an unanswered question let through."""
+    again = matcher.get("escalation.asked_again_while_stopped", 0)
+    allowed = matcher.get("escalation.scene_changes", 0) + matcher.get("escalation.unanswered_asked_again", 0)
+    return max(0, again - allowed)
 
 
 def register(sub: Any) -> None:

@@ -113,10 +113,15 @@ class RuleBackend:
         )
 
 
-def memory_cues(notes: Sequence[str]) -> list[str]:
-    """The matcher's trip-memory notes (signs out of view, plates passed) and the door-number
-    cue the rule reasoner uses, as sentences for the VLM's prompt."""
+def memory_cues(notes: Sequence[str], texts: Sequence[str] = ()) -> list[str]:
+    """The matcher's trip-memory notes (signs out of view, plates passed) and the sign and
+    door-number cues the rule reasoner uses, as sentences for the VLM's prompt."""
     cues = [n for n in notes if n.startswith(text_grammar.MEMORY_NOTE)]
+    if sum(1 for t in texts if text_grammar.read(t).ranges) >= 2:
+        cues.append(
+            "When two sign lines both span the goal's number, follow the one that writes the "
+            "goal's number out as an end of its range; else the one with the narrower range."
+        )
     if text_grammar.blocked_from_notes(notes):
         cues.append(text_grammar.BLOCKED_NOTE + ": do not answer Forward; turn toward an open side or back.")
     if any(n.startswith(text_grammar.PLATES_NOTE) for n in cues):
@@ -264,7 +269,8 @@ class VLMBackend:
             self.processor,
             request.goal,
             request.table,
-            request.scene.sentences() + memory_cues(request.scene.notes),
+            request.scene.sentences()
+            + memory_cues(request.scene.notes, [t.text for t in request.scene.texts]),
             cameras=cameras,
             augment=augment,
             turn_degrees=s.turn_degrees,

@@ -3,8 +3,9 @@
 It reads only what would be in the VLM's prompt as text — the goal, the destination text,
 OCR results such as ``A301-A310 <-`` and System One's spatial facts — never the simulator's
 ground truth. Its order of evidence is a person's: the goal's door plate close by means
-arrived; a sign whose room range holds the goal points the way (turn when that side is open,
-else keep approaching the junction; two lines that list it about as narrowly: straight on),
+arrived; a sign whose room range holds the goal points the way (a line that writes the goal
+out as an end first, else the narrowest range; turn when that side is open, else keep
+approaching the junction; two lines that list it about as narrowly: straight on),
 unless its board lists only rooms already passed (it faces traffic from another way); a far
 plate of the goal draws the robot toward it; then door numbers (the plates passed, the first
 plate of each arm; only numbers that could be the goal's neighbours); otherwise straight on
@@ -52,10 +53,16 @@ class Sign:
     def lists(self, room: Room) -> bool:
         return text_grammar.RoomRange(self.low, self.high).holds(room)
 
+    def names(self, room: Room) -> bool:
+        """The line writes the room out: one end of its range (or its one room) is the goal."""
+        return self.low.same_room(room) or self.high.same_room(room)
+
     def specificity(self) -> float:
-        """1 for one room, less for a wide range: when two arms' lines both list the goal
+        """1 for one room, less for a wide range: when two arms' lines both span the goal
         ('203-227 <-' and '205-208 ^' for 207), the narrower one is the better guide, as a
-        person reads it (a range is a summary; the wide one holds rooms best reached elsewhere)."""
+        person reads it (a range is a summary; the wide one holds rooms best reached elsewhere).
+        A line that writes the goal out as an end ('304-306 <-' for 306) names a door that
+        is that way and outweighs both (``decide``)."""
         span = max(0, self.high.number - self.low.number)
         return SIGN_SPAN_SCALE / (SIGN_SPAN_SCALE + span)
 
@@ -318,17 +325,22 @@ def decide(
         cited: dict[Direction, tuple[float, Sign]] = {}
         passed = text_grammar.plates_from_notes(scene.notes)
         others = signs.other_traffic(scene.texts, passed)  # boards for another way's traffic
-        for i, text in enumerate(scene.texts):
-            sign = parse_sign(text)
-            if sign is None or not faces_traveller(text, sign_cameras) or i in others:
-                continue
-            weight = text.confidence * (1.5 if text.camera == "front" else 1.0)
-            if sign.lists(room):
+        read = [
+            (text.confidence * (1.5 if text.camera == "front" else 1.0), sign)
+            for i, text in enumerate(scene.texts)
+            if (sign := parse_sign(text)) is not None
+            and faces_traveller(text, sign_cameras)
+            and i not in others
+        ]
+        # A line that writes the goal out outweighs every line whose range merely spans it.
+        named = any(sign.lists(room) and sign.names(room) for _, sign in read)
+        for weight, sign in read:
+            if not sign.lists(room):
+                votes[sign.direction] -= 0.25 * weight  # the goal is not that way
+            elif sign.names(room) or not named:
                 votes[sign.direction] += weight * sign.specificity()
                 if sign.direction not in cited or weight > cited[sign.direction][0]:
                     cited[sign.direction] = (weight, sign)
-            else:
-                votes[sign.direction] -= 0.25 * weight  # the goal is not that way
         best = max(DIRECTIONS, key=lambda d: (votes[d], d == "forward"))
         if best != "forward" and votes["forward"] > 0.0 and votes["forward"] >= (1 - SIGN_TIE) * votes[best]:
             best = "forward"  # two lines list the goal about as well (wide ranges): straight on
