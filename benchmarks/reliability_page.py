@@ -150,6 +150,7 @@ def page(
     machine: str,
     notes: str,
     outcomes: dict[str, str] | None = None,
+    demos: Sequence[dict[str, object]] = (),
 ) -> str:
     runs = sorted({f.run for f in figures})
     outcomes = outcomes or {}
@@ -178,9 +179,36 @@ def page(
         "the `runs` column says how many printed it.",
         "",
     ]
+    if demos:
+        lines += demo_section(demos)
     if notes.strip():
         lines += [notes.strip(), ""]
     return "\n".join(lines)
+
+
+def demo_section(summaries: Sequence[dict[str, object]]) -> list[str]:
+    """The closed loop over N trips, idle and loaded: each ``iros demo --runs N`` summary as
+    one row of its own table (iros.eval.demo.summary_table), with the command and date."""
+    from iros.eval.demo import summary_table
+
+    lines = [
+        "## The closed loop over N trips (`iros demo --runs N [--load SHARE]`)",
+        "",
+        "The whole stack as `make demo` runs it (every service its own process, the simulated base), "
+        "N trips in a row; with `--load` a CPU load (`python -m iros.shared.load`) takes that share "
+        "of every core for the whole run. Arrival time is wall time from the goal to arrival; the "
+        "route ratio is metres travelled over the shortest route.",
+        "",
+    ]
+    for s in summaries:
+        head, rule, row = summary_table(s).splitlines()
+        where = f"{s.get('preset', '?')}, room {s.get('goal_room', '?')}"
+        lines += [
+            f"`{s.get('command', 'iros demo')}` ({where}; {s.get('started_utc', 'date not recorded')}):",
+            "",
+        ]
+        lines += [head, rule, row, ""]
+    return lines
 
 
 def machine_line() -> str:
@@ -251,6 +279,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--notes", type=Path, default=ROOT / "docs" / "reliability_notes.md")
     parser.add_argument("--tests", default="tests/reliability", help="pytest selection (default: the suite)")
     parser.add_argument("--timeout-s", type=int, default=1200, help="per run")
+    parser.add_argument(
+        "--demo",
+        type=Path,
+        action="append",
+        default=[],
+        help="an `iros demo --runs N` summary.json to add as a row (repeatable: idle, loaded)",
+    )
     args = parser.parse_args(argv)
     folder = args.source or args.out
     if args.source is None:
@@ -268,7 +303,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reliability_page: no FIGURE lines in {folder}/run-*.jsonl", file=sys.stderr)
         return 2
     notes = args.notes.read_text() if args.notes.is_file() else ""
-    args.docs.write_text(page(figures, command.strip(), machine_line(), notes, read_outcomes(folder)))
+    demos = [json.loads(p.read_text()) for p in args.demo]
+    if args.demo:
+        command += "".join(f" --demo {p}" for p in args.demo) if args.source is not None else ""
+    args.docs.write_text(page(figures, command.strip(), machine_line(), notes, read_outcomes(folder), demos))
     print(f"reliability_page: {len({f.run for f in figures})} run(s), {len(figures)} figures -> {args.docs}")
     return 0
 

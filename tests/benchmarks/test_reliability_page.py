@@ -102,3 +102,36 @@ def test_a_run_past_its_time_is_stopped_and_says_so(tmp_path: Path) -> None:
     path, rc = reliability_page.run_suite(tmp_path, [str(suite)], 5)
     assert rc == -1
     assert path.with_suffix(".outcome").read_text().strip() == "timed out after 5 s"
+
+
+def test_demo_summaries_become_the_n_trip_table_idle_and_loaded(tmp_path: Path) -> None:
+    pytest.importorskip("iros.eval.demo")
+    from iros.eval.demo import summarise
+
+    report = {
+        "arrived": True, "wall_time_s": 80.0, "route_ratio": 1.05, "collisions": 0, "protective_stops": 1,
+        "estop_latches": 0, "system2_requests": 6, "system2_beyond_bound": 0,
+        "preset": "tiny", "goal_room": "306",
+    }  # fmt: skip
+    summaries = []
+    for load in (0.0, 0.66):
+        s = summarise([report, report | {"arrived": False}], 2, load)
+        command = "iros --config configs/offline.yaml demo --runs 2" + (" --load 0.66" if load else "")
+        summaries.append(s | {"command": command, "started_utc": "2026-12-18 05:00 UTC"})
+    paths = []
+    for i, s in enumerate(summaries):
+        paths.append(tmp_path / f"summary-{i}.json")
+        paths[-1].write_text(json.dumps(s))
+    _write(tmp_path, "run-20261217T205000Z", [_line("router down", "base stop latency", 0.2, 0.9)])
+    docs = tmp_path / "reliability.md"
+    argv = ["--from", str(tmp_path), "--docs", str(docs), "--notes", str(tmp_path / "none.md")]
+    assert reliability_page.main(argv + [a for p in paths for a in ("--demo", str(p))]) == 0
+    text = docs.read_text()
+    assert "## The closed loop over N trips" in text
+    assert (
+        "`iros --config configs/offline.yaml demo --runs 2 --load 0.66` "
+        "(tiny, room 306; 2026-12-18 05:00 UTC)" in text
+    )
+    rows = [r for r in text.splitlines() if r.startswith("| 0%") or r.startswith("| 66%")]
+    assert len(rows) == 2 and all("| 1/2 |" in r for r in rows), rows
+    assert f"--demo {paths[1]}" in text  # the page's command regenerates it

@@ -341,6 +341,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if args.runs == 1 and args.load == 0.0:
         return run_demo(config, args, sys.stdout)
     base = Path(args.out or f"runs/demo-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
+    started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     reports: list[dict[str, Any]] = []
     for k in range(1, args.runs + 1):
         run_args = argparse.Namespace(**{**vars(args), "out": str(base / f"run-{k}")})
@@ -354,6 +355,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
             sys.stdout.write(f"interrupted: {len(reports)} of {args.runs} runs complete\n")
             break
     summary = summarise(reports, args.runs, args.load)
+    summary["command"] = "iros " + " ".join(sys.argv[1:]) if sys.argv[1:] else "iros demo"
+    summary["started_utc"] = started
     (base / "summary.json").write_text(json.dumps(summary, indent=2))
     sys.stdout.write(summary_table(summary) + "\n")
     sys.stdout.write(f"summary: {base / 'summary.json'}\n")
@@ -379,6 +382,8 @@ def summarise(reports: list[dict[str, Any]], runs: int, load: float) -> dict[str
 
     return {
         "runs": runs,
+        "preset": reports[0].get("preset") if reports else None,
+        "goal_room": reports[0].get("goal_room") if reports else None,
         "completed": len(reports),
         "load_share": load,
         "arrived": len(arrived),
