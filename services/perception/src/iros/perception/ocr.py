@@ -39,11 +39,15 @@ TEXT_CLASSES: tuple[int, ...] = (ade20k.SIGNBOARD, ade20k.POSTER)
 Region = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, end exclusive
 
 
+Quad = tuple[tuple[float, float], ...]  # TL, TR, BR, BL corners as fractions of width/height
+
+
 @dataclass(frozen=True)
 class TextDetection:
     text: str
     box: tuple[float, float, float, float]  # x0, y0, x1, y1 as fractions of width/height
     confidence: float
+    quad: Quad | None = None  # the line's own quadrilateral where the detector gives one (slanted text)
 
 
 class OcrReader(Protocol):
@@ -145,6 +149,14 @@ def to_image_box(
     )
 
 
+def to_image_quad(quad: Quad | None, region: Region, width: int, height: int) -> Quad | None:
+    """:func:`to_image_box` for a line's quadrilateral."""
+    if quad is None:
+        return None
+    x0, y0, x1, y1 = region
+    return tuple(((x0 + x * (x1 - x0)) / width, (y0 + y * (y1 - y0)) / height) for x, y in quad)
+
+
 def pack_crops(
     crops: Sequence[np.ndarray], *, width: int = 640, gap: int = 16, fill: int = 255
 ) -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -219,7 +231,12 @@ def read_in_regions(
         found = unpack_detections(on_canvas, canvas.shape[:2], sizes, placements)
     for (i, box), detections in zip(owners, found, strict=True):
         h, w = images[i].shape[:2]
-        out[i] += [TextDetection(d.text, to_image_box(d.box, box, w, h), d.confidence) for d in detections]
+        out[i] += [
+            TextDetection(
+                d.text, to_image_box(d.box, box, w, h), d.confidence, to_image_quad(d.quad, box, w, h)
+            )
+            for d in detections
+        ]
     return out
 
 
@@ -341,7 +358,8 @@ class RapidOcrReader:
             box = _clip_box(
                 pts[:, 0].min() / w, pts[:, 1].min() / h, pts[:, 0].max() / w, pts[:, 1].max() / h
             )
-            out.append(TextDetection(text, box, min(1.0, max(0.0, float(score)))))
+            quad = tuple((float(x) / w, float(y) / h) for x, y in pts[:4]) if len(pts) >= 4 else None
+            out.append(TextDetection(text, box, min(1.0, max(0.0, float(score))), quad))
         return out
 
 

@@ -27,6 +27,7 @@ from iros.perception.describe import describe
 from iros.perception.encoders import Encoding, ImageEncoder
 from iros.perception.kfc import compare
 from iros.perception.ocr import OcrReader, TextDetection, read_in_regions, text_regions
+from iros.perception.rectify import reread_slanted
 from iros.perception.segmentation import Segmenter
 from iros.perception.vanishing import VanishingPoint, VpSettings, rig_consistent, vanishing_point
 from iros.perception.zones import ZoneSettings, locate, spatial_facts
@@ -375,6 +376,13 @@ class Perception:
         else:
             zoned, read = self._run([lambda: self._segment_and_zone(usable), lambda: self._read_text(usable)])
         (facts, vps, seg_notes, seg_problems, seg_ms, zone_ms), (found, ocr_notes, ocr_ms) = zoned, read
+        if self.settings.reread_slanted and not ocr_notes:
+            t = self.clock()
+            found = [
+                reread_slanted(image, dets, self.ocr)
+                for image, dets in zip(usable.images, found, strict=True)
+            ]
+            ocr_ms += (self.clock() - t) * 1000.0
         usable.problems += seg_problems + (["ocr_error"] if ocr_notes else [])
         latency.update(segmentation=seg_ms, vp_zones=zone_ms, ocr=ocr_ms)
         t = self.clock()

@@ -94,6 +94,12 @@ class PerceptionSettings(Settings):
         "mask (door plates, signs), after segmentation instead of beside it (cameras without a "
         "mask are read whole). Several times less OCR work; text outside such regions is not read",
     )
+    reread_slanted: bool = Field(
+        default=True,
+        description="read a sign seen at a slant again, warped level from its own line's quadrilateral "
+        "(iros.perception.rectify): side-wall signs' arrows are misread at a slant; costs one more OCR "
+        "call per leaning sign line with digits",
+    )
     ocr_model: ModelRef = Field(
         default=ModelRef(path=Path("models/doctr")),
         description="docTR weights: a directory with <det_arch>.pt and <reco_arch>.pt state dicts "
