@@ -133,3 +133,36 @@ def test_a_partial_rendering_completed_later_is_the_full_rendering() -> None:
         assert np.array_equal(view.labels, full[name].labels), name
     # a new frame has a new noise pattern on the same pose
     assert not np.array_equal(parts.render(("front",))["front"].rgb, full["front"].rgb)
+
+
+@pytest.mark.parametrize(
+    ("side", "glass_camera", "plain_camera"), [("left", "left", "right"), ("right", "right", "left")]
+)
+def test_glass_on_one_wall_only_is_seen_on_that_side_only(
+    side: str, glass_camera: str, plain_camera: str
+) -> None:
+    # a corridor walked from S to E with glass on one wall: that side's camera sees windowpane,
+    # the other side's camera sees a plain wall; `glass: true` (both walls) loads as before
+    from iros.camera.sim.building import build
+    from iros.camera.sim.spec import BuildingSpec
+
+    def spec(glass: object) -> BuildingSpec:
+        return BuildingSpec.model_validate(
+            {
+                "name": "one_glass_wall",
+                "nodes": {"S": [0, 0], "E": [20, 0]},
+                "corridors": [{"from": "S", "to": "E", "glass": glass}],
+                "start": {"node": "S", "towards": "E"},
+            }
+        )
+
+    building = build(spec(side))
+    views = SimWorld(building, pose=Pose(10.0, 0.0, 0.0), rig=CameraRig.default(96, 72)).render()
+    assert ade20k.WINDOWPANE in set(np.unique(views[glass_camera].labels).tolist())
+    assert ade20k.WINDOWPANE not in set(np.unique(views[plain_camera].labels).tolist())
+    both = SimWorld(build(spec(True)), pose=Pose(10.0, 0.0, 0.0), rig=CameraRig.default(96, 72)).render()
+    assert all(
+        ade20k.WINDOWPANE in set(np.unique(v.labels).tolist()) for k, v in both.items() if k != "front"
+    )
+    with pytest.raises(ValueError, match="glass"):
+        spec("up")

@@ -308,7 +308,7 @@ def _walls(spec: BuildingSpec) -> WallSegments:
     material = np.zeros((ny, nx), dtype=np.uint8)
     for glass in (True, False):
         for c in spec.corridors:
-            if c.glass != glass:
+            if (c.glass is True) != glass:
                 continue
             (ax, ay), (bx, by) = spec.nodes[c.a], spec.nodes[c.b]
             i0 = round((min(ax, bx) - half - x_min) / GRID_M)
@@ -316,6 +316,24 @@ def _walls(spec: BuildingSpec) -> WallSegments:
             j0 = round((min(ay, by) - half - y_min) / GRID_M)
             j1 = round((max(ay, by) + half - y_min) / GRID_M)
             material[j0:j1, i0:i1] = 2 if glass else 1
+    # glass on one side only: the free cells along that wall, between the corridor's nodes,
+    # carry the glass (a wall's material is its free cell's), so only that wall is glass
+    for c in spec.corridors:
+        if c.glass not in ("left", "right"):
+            continue
+        (ax, ay), (bx, by) = spec.nodes[c.a], spec.nodes[c.b]
+        dx, dy = np.sign(bx - ax), np.sign(by - ay)
+        sx, sy = (-dy, dx) if c.glass == "left" else (dy, -dx)  # the side's outward normal
+        i_lo, i_hi = round((min(ax, bx) - x_min) / GRID_M), round((max(ax, bx) - x_min) / GRID_M)
+        j_lo, j_hi = round((min(ay, by) - y_min) / GRID_M), round((max(ay, by) - y_min) / GRID_M)
+        if sy:  # along x: the row just inside the wall at y +- half
+            j = round((ay + sy * half - y_min) / GRID_M) - (1 if sy > 0 else 0)
+            strip = material[j, i_lo:i_hi]
+            strip[strip == 1] = 2
+        else:  # along y: the column just inside the wall at x +- half
+            i = round((ax + sx * half - x_min) / GRID_M) - (1 if sx > 0 else 0)
+            strip = material[j_lo:j_hi, i]
+            strip[strip == 1] = 2
     p0s: list[tuple[float, float]] = []
     ts: list[tuple[float, float]] = []
     ns: list[tuple[float, float]] = []

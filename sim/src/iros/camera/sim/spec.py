@@ -5,7 +5,7 @@ be dumped, edited by hand and loaded back.
 
     name: demo
     nodes: {S: [0, 0], J: [12, 0], N: [12, 12], E: [24, 0]}
-    corridors: [[S, J], [J, E], {from: J, to: N, glass: true}]
+    corridors: [[S, J], {from: J, to: E, glass: left}, {from: J, to: N, glass: true}]
     rooms:
       - {label: "306", corridor: [J, N], at: 6.0, side: left}
     start: {node: S, towards: J}
@@ -20,7 +20,8 @@ node, so a dead end's wall stands ``corridor_width / 2`` beyond its node and a c
 meet there; ``at`` runs from the first node along the centre line (0 to the corridor's
 length). Doors (0.9 m), their plates (0.4 m, 0.1 m to the right of the door as one faces
 it), posters and hand-placed signs must not overlap on a wall: a file where they do is
-rejected with one line naming both.
+rejected with one line naming both. ``glass`` is per corridor (``true``: both side walls)
+or per wall (``left`` / ``right`` as one walks from ``from`` to ``to``).
 """
 
 from __future__ import annotations
@@ -39,7 +40,11 @@ class _Strict(BaseModel):
 class CorridorSpec(_Strict):
     a: str = Field(alias="from")
     b: str = Field(alias="to")
-    glass: bool = Field(default=False, description="glass side walls (rooms behind glass)")
+    glass: bool | Literal["left", "right"] = Field(
+        default=False,
+        description="glass side walls (rooms behind glass): true = both; 'left' / 'right' = that wall "
+        "only, as seen walking from `from` to `to`",
+    )
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
