@@ -86,6 +86,8 @@ PLATES = [
     ("32-079", "32-076", False),
     ("102CCB", "102 CCB", True),
     ("3103B", "3103", False),  # another door (suffix)
+    ("306.2", "306", False),  # another door (a sub-room), or a sign line's arrow read as '.2'
+    ("306.", "306", True),  # a full stop after the number is no decimal part
     ("Conference Room", "Conference Room", True),  # a destination without a number
     ("Conference Room ->", "Conference Room", False),
 ]

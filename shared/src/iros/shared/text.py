@@ -172,8 +172,9 @@ _COMPOUND = re.compile(
     r"(?<![A-Z0-9-])([A-Z]?\d{1,3}|[A-Z]\d{0,3})(?:-|\s)([A-Z]?)(\d{2,4})([A-Z]?)(?![A-Z0-9-])"
 )
 # A number joined by a dash to another number is part of a range or a compound id, misread
-# when it is left over ('581-58SL', '505-0'): never a door plate of its own.
-_SINGLE = re.compile(r"(?<![A-Z0-9-])([A-Z]{0,2})(\d{2,5})([A-Z]?)(?![A-Z0-9]|-\d)")
+# when it is left over ('581-58SL', '505-0'): never a door plate of its own. Nor is one with
+# a decimal part: '306.2' is another room (or a sign line's arrow read as '.2'), not 306.
+_SINGLE = re.compile(r"(?<![A-Z0-9-])(?<!\d[.,])([A-Z]{0,2})(\d{2,5})([A-Z]?)(?![A-Z0-9]|-\d|[.,]\d)")
 _PART = re.compile(r"^([A-Z]{0,2})(\d{1,5})([A-Z]?)$")
 
 
