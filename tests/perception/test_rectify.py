@@ -41,6 +41,7 @@ def test_level_lines_and_door_plates_are_not_read_again() -> None:
     )
     read = TextDetection("304-306 <-", leaning.box, 0.9, leaning.quad)
     words = TextDetection("WELCOME", leaning.box, 0.9, leaning.quad)
+    plate = TextDetection("303", leaning.box, 0.9, leaning.quad)  # a leaning door plate
 
     class NoReader:
         name = "none"
@@ -49,7 +50,12 @@ def test_level_lines_and_door_plates_are_not_read_again() -> None:
             raise AssertionError("read again")
 
     image = np.zeros((480, 640, 3), np.uint8)
-    assert rectify.reread_slanted(image, [level, read, words], NoReader()) == [level, read, words]
+    assert rectify.reread_slanted(image, [level, read, words, plate], NoReader()) == [
+        level,
+        read,
+        words,
+        plate,
+    ]
     with pytest.raises(AssertionError, match="read again"):
         rectify.reread_slanted(image, [leaning], NoReader())
 

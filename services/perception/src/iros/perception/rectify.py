@@ -76,9 +76,10 @@ def _signs_with_arrows(detections: Sequence[TextDetection]) -> int:
 
 
 def _is_candidate(d: TextDetection, w: int, h: int) -> bool:
-    """A leaning line with digits that OCR did not read as a sign with an arrow."""
+    """A leaning line with digits that OCR read neither as a sign with an arrow nor as a door
+    plate (a plate needs no arrow: reading it again would only cost time)."""
     reading = text_grammar.read(d.text)
-    if reading.arrow is not None and (reading.ranges or reading.rooms):
+    if reading.kind == "plate" or (reading.arrow is not None and (reading.ranges or reading.rooms)):
         return False
     if sum(c.isdigit() for c in d.text) < 2:
         return False
