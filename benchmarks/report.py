@@ -369,8 +369,9 @@ def notes(items: Sequence[Target], results: Mapping[str, Mapping[str, Any] | Non
             "descriptor and the reduced decode change the scores a little (KFC keys on a simulator "
             "drive within one frame of the 224-pixel descriptor's); docs/results.md was regenerated "
             "with them. The margin to 10 % is "
-            f"{FRAME_PERIOD_MS * 0.1 - slow['gate']['median_ms']:.1f} ms: load from other work on this "
-            "2-core machine (load average 2) moved the p50 by about that much.",
+            f"{FRAME_PERIOD_MS * 0.1 - slow['gate']['median_ms']:.1f} ms. The gate is CPU-bound JPEG "
+            "decoding and pixel work, so its share of the period moves with the CPU it runs on (the "
+            "machine line above); compare it between runs on the same machine only.",
         )
     summary = _get(results.get("perception"), "summary") or {}
     for t in items:

@@ -3,15 +3,16 @@
     make bench                                   # = .venv/bin/python benchmarks/run_all.py
     .venv/bin/python benchmarks/run_all.py [--budget full|quick|smoke] [--only bus,kfc]
                                            [--out out/bench] [--docs docs/benchmarks.md | --no-docs]
+    .venv/bin/python benchmarks/run_all.py --render   # the page again from out/bench/
 
 Each benchmark script runs as its own process (Zenoh is not fork-safe; torch and onnxruntime
 thread pools stay apart) with the budget's arguments and ``--json``; its Markdown goes to
 ``OUT/NAME.md``, its numbers to ``OUT/NAME.json``. Then the targets (ratios against baselines
 measured in the same run) are assembled into ``OUT/bench.json``, the bus latency CDF into
-``OUT/bus_cdf.png``, and the page into docs/benchmarks.md. The ``full`` budget took about
-5 minutes on an idle 2-core CPU before the perception ladder, the SigLIP gate, the 4B's
-token counts for prefix reuse and the simulator-export matcher were added; expect 10-15
-minutes now (not yet measured on an idle machine). Each page section names the script and
+``OUT/bus_cdf.png``, and the page into docs/benchmarks.md. The ``full`` budget took 15.9
+minutes on an idle 2-core CPU (2026-12-18; the reasoner at the 4B's token counts is half of
+it). ``--render`` writes the page again from OUT's files without running anything (for a
+change to the page's prose). Each page section names the script and
 arguments that printed it. The Gemma3-4B script runs only where torch sees a CUDA GPU;
 elsewhere it is listed as skipped.
 
@@ -177,7 +178,8 @@ def clean_markdown(text: str) -> str:
     return re.sub(r"\n{3,}", "\n\n", "\n".join(lines)).strip()
 
 
-def run_bench(bench: Bench, budget: str, out: Path, started: float) -> tuple[dict[str, Any] | None, str]:
+def run_bench(bench: Bench, budget: str, out: Path, started: float) -> tuple[dict[str, Any] | None, str, str]:
+    """(its JSON, its page section, 'ok' or why not)."""
     json_path = out / f"{bench.name}.json"
     json_path.unlink(missing_ok=True)
     cmd = [sys.executable, str(HERE / bench.script), *bench.args[budget], "--json", str(json_path)]
@@ -206,12 +208,18 @@ def run_bench(bench: Bench, budget: str, out: Path, started: float) -> tuple[dic
         status = "ok"
     total = clock(time.perf_counter() - started)
     print(f"      {bench.name}: {status}, {took:.0f} s (total {total})", flush=True)
-    args = " ".join(bench.args[budget])
-    printed_by = f"Printed by `python benchmarks/{bench.script} {args}` (JSON: `{bench.name}.json`)."
-    body = printed_by + "\n\n" + (clean_markdown(stdout) if rc == 0 else f"_{status}_")
     if data is not None:
         data.setdefault("_wall_s", took)
-    return data, body
+    return data, section_body(bench, budget, stdout, status), status
+
+
+def section_body(bench: Bench, budget: str, stdout: str, status: str) -> str:
+    args = " ".join(bench.args[budget])
+    printed_by = f"Printed by `python benchmarks/{bench.script} {args}` (JSON: `{bench.name}.json`)."
+    body = printed_by + "\n\n" + (clean_markdown(stdout) if status == "ok" else f"_{status}_")
+    if bench.plot and status == "ok":
+        body += f"\n\n![{bench.name} latency CDF]({bench.name}_cdf.png)"
+    return body
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -221,7 +229,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "bench")
     parser.add_argument("--docs", type=Path, default=ROOT / "docs" / "benchmarks.md")
     parser.add_argument("--no-docs", action="store_true", help="do not write the docs page")
+    parser.add_argument(
+        "--render", action="store_true", help="write the page again from OUT's files; runs no benchmark"
+    )
     args = parser.parse_args(argv)
+    if args.render:
+        return render(args)
     selected = [b for b in BENCHES if not args.only or b.name in args.only.split(",")]
     if args.only and len(selected) != len(args.only.split(",")):
         parser.error(f"--only: unknown name in {args.only!r}")
@@ -232,14 +245,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"benchmarks ({args.budget}): {len(selected)} to run on {machine}", flush=True)
     started = time.perf_counter()
     results: dict[str, dict[str, Any] | None] = {}
+    statuses: dict[str, str] = {}
     sections: list[tuple[str, str]] = []
     for i, bench in enumerate(selected, 1):
         elapsed = clock(time.perf_counter() - started)
         print(f"[{i}/{len(selected)}] {bench.name}: {bench.title} (elapsed {elapsed})", flush=True)
-        data, body = run_bench(bench, args.budget, args.out, started)
+        data, body, statuses[bench.name] = run_bench(bench, args.budget, args.out, started)
         results[bench.name] = data
-        if bench.plot and (args.out / f"{bench.name}_cdf.png").is_file():
-            body += f"\n\n![{bench.name} latency CDF]({bench.name}_cdf.png)"
         sections.append((bench.title, body))
     wall = time.perf_counter() - started
     load_end = os.getloadavg()
@@ -270,9 +282,19 @@ def main(argv: list[str] | None = None) -> int:
         "budget": args.budget,
         "wall_s": wall,
         "targets": [t.as_dict() for t in items],
+        "statuses": statuses,
         "results": {k: _without_samples(v) for k, v in results.items()},
     }
     (args.out / "bench.json").write_text(json.dumps(combined, indent=2))
+    write_page(page, args)
+    print("\n" + page)
+    print(f"\nall benchmarks in {clock(wall)}; JSON {args.out / 'bench.json'}"
+          + ("" if args.no_docs else f"; page {args.docs}"))  # fmt: skip
+    failed = [b for b, r in results.items() if r is None and b != "gpu_reasoner_4b"]
+    return 1 if failed else 0
+
+
+def write_page(page: str, args: argparse.Namespace) -> None:
     (args.out / "report.md").write_text(page)
     if not args.no_docs:
         args.docs.parent.mkdir(parents=True, exist_ok=True)
@@ -280,11 +302,37 @@ def main(argv: list[str] | None = None) -> int:
             (args.docs.parent / "benchmarks_bus_cdf.png").write_bytes((args.out / "bus_cdf.png").read_bytes())
             page = page.replace("](bus_cdf.png)", "](benchmarks_bus_cdf.png)")
         args.docs.write_text(page)
-    print("\n" + page)
-    print(f"\nall benchmarks in {clock(wall)}; JSON {args.out / 'bench.json'}"
-          + ("" if args.no_docs else f"; page {args.docs}"))  # fmt: skip
-    failed = [b for b, r in results.items() if r is None and b != "gpu_reasoner_4b"]
-    return 1 if failed else 0
+
+
+def render(args: argparse.Namespace) -> int:
+    """The page again from a finished run's files in OUT (its bench.json, each NAME.json and
+    NAME.md), no benchmark rerun: for a change to the page's prose or layout."""
+    combined = json.loads((args.out / "bench.json").read_text())
+    budget = combined["budget"]
+    results: dict[str, dict[str, Any] | None] = {}
+    sections: list[tuple[str, str]] = []
+    for bench in BENCHES:
+        if bench.name not in combined["results"]:
+            continue
+        path = args.out / f"{bench.name}.json"
+        results[bench.name] = json.loads(path.read_text()) if path.is_file() else None
+        status = combined.get("statuses", {}).get(bench.name) or ("ok" if path.is_file() else "not run")
+        stdout = (args.out / f"{bench.name}.md").read_text() if status == "ok" else ""
+        sections.append((bench.title, section_body(bench, budget, stdout, status)))
+    items = report.targets(results)
+    page = report.docs_page(
+        command=combined["command"],
+        date=combined["date"],
+        machine=combined["machine"],
+        wall_s=combined["wall_s"],
+        items=items,
+        system_one=report.system_one_table(results.get("perception"), results.get("matcher")),
+        sections=sections,
+        notes=report.notes(items, results),
+    )
+    write_page(page, args)
+    print(f"page rendered from {args.out / 'bench.json'}" + ("" if args.no_docs else f" into {args.docs}"))
+    return 0
 
 
 def _without_samples(data: Any) -> Any:

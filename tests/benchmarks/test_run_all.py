@@ -27,6 +27,10 @@ def test_runner_smoke_writes_json_report_and_page(tmp_path: Path, capsys: pytest
     assert "## Targets" in page and "## Renderer frame rate" in page
     assert (docs.parent / "benchmarks_bus_cdf.png").is_file()
     assert (tmp_path / "out" / "bus.json").is_file()
+    # the page again from the run's files, no benchmark rerun: the same page
+    docs.unlink()
+    assert run_all.main(["--render", "--out", str(tmp_path / "out"), "--docs", str(docs)]) == 0
+    assert docs.read_text() == page
 
 
 def test_clean_markdown_drops_progress_and_demotes_headings() -> None:
