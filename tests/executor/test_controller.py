@@ -450,3 +450,15 @@ def test_a_late_front_frame_is_corrected_by_the_yaw_turned_since_its_capture() -
     loop.step(front=FrontObservation(loop.k, (candidate(0.0),), captured_at=captured), ranges=clear_ranges())
     (track,) = loop.state.tracker.tracks
     assert math.degrees(track.bearing) == pytest.approx(math.degrees(-turned), abs=2.0)
+
+
+def test_the_state_reports_the_range_straight_ahead_while_it_is_fresh() -> None:
+    """The matcher judges a dead end by how far its wall still is (matcher.dead_end_approach_m)."""
+    loop = Loop(Controller(settings()))
+    assert loop.step().status.range_ahead_m is None  # no reading yet
+    reading = RangeReading(stamp=0.0, ranges_m={"front": 2.4, "left": 0.8, "right": 0.8})
+    assert loop.step(ranges=reading).status.range_ahead_m == 2.4
+    stale = loop.run(2 * loop.c.settings.range_fresh_s)
+    assert stale.status.range_ahead_m is None  # an old range is no distance to decide by
+    off = Loop(Controller(settings(ahead_sensor=None)))
+    assert off.step(ranges=reading).status.range_ahead_m is None

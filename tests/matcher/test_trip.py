@@ -7,13 +7,25 @@ import pytest
 from iros.matcher.embedding import CachedEmbedder
 from iros.matcher.trip import Phase, PublishDecision, Rejected, RequestTable, SendThink, Speedometer, Trip
 from iros.shared.config import MatcherSettings
-from iros.shared.messages import Action, ActionKind, Decision, ExecutorState, Goal, OcrText, Pose2D
+from iros.shared.messages import (
+    Action,
+    ActionKind,
+    Decision,
+    ExecutorState,
+    Goal,
+    OcrText,
+    Pose2D,
+    SceneDescription,
+)
 from tests.matcher.samples import frame_set
 from tests.matcher.scenes import (
+    BACK,
     FORWARD,
     LEFT,
     TURNS,
     corridor,
+    dead_end,
+    fact,
     left_corner,
     ocr,
     scene,
@@ -320,3 +332,97 @@ def test_plates_passed_running_away_ask_system_two_once(minilm: CachedEmbedder) 
     for k, label in enumerate(("301", "301", "302", "302", "303", "303")):
         out = trip2.on_scene(scene(20 + k, ahead, [beside(label, "left")]))
         assert not thinks(out)
+
+
+def side_branch(seq: int, texts: list[OcrText] | None = None) -> SceneDescription:
+    """The corridor goes on and a hallway opens on the left: Forward and CCW both match."""
+    return scene(
+        seq,
+        [
+            *walls(left=False),
+            fact("floor", "front", "front", "distant", 0.25),
+            fact("floor", "left", "front", "distant", 0.3),
+        ],
+        texts,
+    )
+
+
+def test_a_signless_junction_answered_forward_is_crossed_without_asking_again(minilm: CachedEmbedder) -> None:
+    """A crossing with no sign: System Two said straight on; the next key frames a metre on are
+    turnovers again (the side opening is still in view), and each used to stop the robot for
+    another System Two latency: three asks at every signless crossing of session 7's failing
+    episodes (textureless_a 209, office A313, both out of time)."""
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=0.0, yaw=0.0)))
+
+    at(-1.0, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1, [plate("left", 3.0, text="302")])))
+    answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="no sign; goes on ahead")
+    trip.on_think_reply(think.request.request_id, answer, None, None)
+    at(0.0, 4.0)
+    effects = trip.on_scene(side_branch(2, [plate("left", 2.0, text="302")]))  # the plate System Two saw
+    assert thinks(effects) == [] and not [
+        e for e in effects if isinstance(e, PublishDecision) and not e.final
+    ]
+    (again,) = decisions(effects)
+    assert again.action == FORWARD and again.source == "system2" and again.seq == 2
+    assert "answered at scene 1" in again.reason
+    # a new door plate is new evidence (the numbers may say turn): asked
+    at(0.5, 5.0)
+    assert thinks(trip.on_scene(side_branch(3, [ocr("304", "left", "left")])))
+    trip.on_think_reply(trip._inflight.request.request_id, answer, None, None)
+
+
+@pytest.mark.parametrize("case", ["sign", "far", "turned", "blocked", "timeout", "off"])
+def test_a_junction_stays_unsettled_where_a_person_would_look_again(
+    minilm: CachedEmbedder, case: str
+) -> None:
+    """A sign (in view, or read earlier on this corridor), another place, a turn since, a
+    protective stop, an answer that was only a timeout, or the setting off: System Two is asked."""
+    settings = SETTINGS.model_copy(update={"settle_signless_junctions": case != "off"})
+    trip, request = started(minilm, settings)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    trip.on_executor_state(ExecutorState(stamp=2.0, state="Hold", pose=Pose2D(x=-1.0, y=0.0, yaw=0.0)))
+    first = [ocr("301-303 ->", "front", "right")] if case == "sign" else None
+    (think,) = thinks(trip.on_scene(side_branch(1, first)))
+    if case == "timeout":
+        answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="timeout", reason="deadline")
+    else:
+        answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="on ahead")
+    trip.on_think_reply(think.request.request_id, answer, None, None)
+    x = 5.0 if case == "far" else 0.0
+    state = "Hold" if case == "blocked" else "Forward"
+    safety = "protect" if case == "blocked" else "go"
+    if case == "turned":
+        trip.on_executor_state(ExecutorState(stamp=3.0, state="CCW", pose=Pose2D(x=-1.0, y=0.0, yaw=0.5)))
+    trip.on_executor_state(
+        ExecutorState(stamp=4.0, state=state, safety=safety, pose=Pose2D(x=x, y=0.0, yaw=0.0))
+    )
+    assert thinks(trip.on_scene(side_branch(2))), case
+
+
+def test_a_dead_end_is_turned_back_from_at_its_wall_not_metres_short(minilm: CachedEmbedder) -> None:
+    """The dead-end row matches a corner's end wall from 2-3 m before its mouth, where the side
+    cameras do not see the opening yet: session 7's glass 304 and textureless_b 103 turned back
+    there and walked the first corridor 3 and 5 times. With the wall farther than
+    matcher.dead_end_approach_m (the executor's ultrasonic range ahead), the robot drives on."""
+    dead = table(
+        ("There is a floor on the front side, distant.", FORWARD),
+        ("A wall is on the front side, immediate, and no hallway on the left or right.", BACK),
+    )
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, dead, None, now=1.0)
+    seen = []
+    for seq, ahead in enumerate((3.1, 1.6, 0.9, None), start=1):
+        trip.on_executor_state(ExecutorState(stamp=float(seq), state="Forward", range_ahead_m=ahead))
+        (decision,) = decisions(trip.on_scene(dead_end(seq)))
+        seen.append(str(decision.action))
+    assert seen == ["Forward", "Forward", "TurnBack", "TurnBack"]  # None: no range sensor, as before
+    off = SETTINGS.model_copy(update={"dead_end_approach_m": None})
+    trip, request = started(minilm, off)
+    trip.on_table_reply(request.request.request_id, dead, None, now=1.0)
+    trip.on_executor_state(ExecutorState(stamp=1.0, state="Forward", range_ahead_m=3.1))
+    assert decisions(trip.on_scene(dead_end(1)))[0].action == BACK

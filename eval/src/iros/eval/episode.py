@@ -42,6 +42,7 @@ from iros.camera.sim.building import Building
 from iros.camera.sim.geometry import Pose
 from iros.camera.sim.truth import Label, PoseOutsideError, label
 from iros.camera.sim.world import CameraRig, SimWorld, View, frame_set_from_views
+from iros.eval.corridors import building_segments, corridor_walks, most_walked
 from iros.eval.records import DecisionRecord, EpisodeRecord, FrameRecord
 from iros.eval.settings import EvalSettings, LatencyModel, Variant
 from iros.executor.controller import FrontObservation
@@ -302,6 +303,8 @@ def run_episode(
             turnovers.add(decision.seq)
             executor.offer_decision(decision)
             return
+        if decision.source == "system2":
+            turnovers.add(decision.seq)  # System One passed this scene up (answered now or before)
         took = max(0.0, now - capture_t)
         decision = decision.model_copy(update={"latency_ms": took * 1000.0})
         executor.offer_decision(decision)
@@ -524,6 +527,7 @@ def run_episode(
                 decided_source=decided[1] if decided else None,
             )
         )
+    walked, walks = most_walked(corridor_walks(path, building_segments(building.spec)))
     return EpisodeRecord(
         variant=variant.name,
         preset=spec.preset,
@@ -544,4 +548,6 @@ def run_episode(
         stage_ms=stage_ms,
         system_two_wait_s=system_two_wait,
         path=path,
+        corridor_walks_max=walks,
+        corridor_most_walked=walked,
     )

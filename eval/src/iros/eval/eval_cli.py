@@ -246,7 +246,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 EPISODE_FIELDS = (
     "goal", "variant", "seed", "arrived", "success", "distance_m", "route_length_m", "collisions",
-    "sim_time_s", "vlm_calls", "final_distance_to_goal_m", "end_reason", "wall_s",
+    "sim_time_s", "vlm_calls", "final_distance_to_goal_m", "end_reason", "wall_s", "corridor_walks_max",
+    "corridor_most_walked",
 )  # fmt: skip
 
 

@@ -230,6 +230,8 @@ class Summary:
     time_per_m_episodes: dict[str, float | None] = field(default_factory=dict)
     latency_all_s: dict[str, float | None] = field(default_factory=dict)
     success_time_s: dict[str, float | None] = field(default_factory=dict)
+    # episodes that walk some corridor more than twice (iros.eval.corridors), k of n
+    corridor_over_twice: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -260,6 +262,7 @@ def summarise(variant: str, records: Sequence[EpisodeRecord]) -> Summary:
     decisions = sum(len(r.decisions) for r in records)
     s1_decisions = sum(1 for r in records for d in r.decisions if d.source in SYSTEM_ONE)
     per_episode = [t for t in (episode_time_per_m(r) for r in records) if t is not None]
+    walked = [r.corridor_walks_max for r in records if r.corridor_walks_max is not None]
     return Summary(
         variant=variant,
         episodes=len(records),
@@ -295,6 +298,7 @@ def summarise(variant: str, records: Sequence[EpisodeRecord]) -> Summary:
         time_per_m_episodes=quartiles(per_episode),
         latency_all_s=quartiles(all_latency),
         success_time_s=quartiles([r.sim_time_s for r in ok]),
+        corridor_over_twice=Rate(len([w for w in walked if w > 2]), len(walked)).to_json(),
     )
 
 

@@ -69,6 +69,10 @@ class EpisodeRecord:
     stage_ms: dict[str, list[float]] = field(default_factory=dict)  # measured, per key frame
     system_two_wait_s: float = 0.0  # simulated time spent waiting on System Two
     path: list[tuple[float, float, float]] = field(default_factory=list)  # sampled (x, y, yaw)
+    # the walks of the corridor walked most often, and which (iros.eval.corridors; scoring
+    # only); None in records written before it was scored
+    corridor_walks_max: int | None = None
+    corridor_most_walked: str = ""
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

@@ -83,15 +83,16 @@ def main_table(s: Mapping[str, Summary]) -> list[str]:
         "| configuration | success (episodes) | per-frame accuracy (frames) | System One share (decisions) | "
         "needed-turnover recall per frame (paper's definition) | recall per junction encounter | "
         "turnover confusion [[TP, FN], [FP, TN]] | time per metre, per episode: median [Q1-Q3] | "
-        "time per metre, pooled | VLM calls per metre | latency per decision: median [Q1-Q3] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "time per metre, pooled | VLM calls per metre | latency per decision: median [Q1-Q3] | "
+        "episodes walking one corridor more than twice |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, x in s.items():
         lines.append(
             f"| {_title(name)} | {rate(x.success)} | {rate(x.accuracy_rate)} | {rate(x.system_one_rate)} | "
             f"{rate(x.recall_frames)} | {rate(x.recall_encounters)} | {x.confusion} | "
             f"{med(x.time_per_m_episodes, 2, ' s/m')} | {num(x.time_per_m)} s/m | "
-            f"{num(x.vlm_calls_per_m, 3)} | {med(x.latency_all_s, 2, ' s')} |"
+            f"{num(x.vlm_calls_per_m, 3)} | {med(x.latency_all_s, 2, ' s')} | {rate(x.corridor_over_twice)} |"
         )
     return lines
 
@@ -134,17 +135,23 @@ def stage_table(s: Mapping[str, Summary]) -> list[str]:
 def episode_table(records: Sequence[EpisodeRecord]) -> list[str]:
     lines = [
         "| configuration | preset | goal | seed | result | sim time [s] | travelled [m] | route [m] | "
-        "left to goal [m] | VLM calls | wall [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "left to goal [m] | most walks of one corridor | VLM calls | wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in records:
         result = "success" if r.success else r.end_reason
         lines.append(
             f"| {r.variant} | {r.preset} | {r.goal} | {r.seed} | {result} | {r.sim_time_s:.0f} | "
             f"{r.distance_m:.1f} | {r.route_length_m:.1f} | {num(r.final_distance_to_goal_m, 1)} | "
-            f"{r.vlm_calls} | {r.wall_s:.0f} |"
+            f"{walks(r)} | {r.vlm_calls} | {r.wall_s:.0f} |"
         )
     return lines
+
+
+def walks(r: EpisodeRecord) -> str:
+    if r.corridor_walks_max is None:
+        return "–"  # a record from before walks were scored
+    return f"{r.corridor_walks_max} ({r.corridor_most_walked})" if r.corridor_most_walked else "0"
 
 
 def paper_table(

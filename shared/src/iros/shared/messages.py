@@ -501,6 +501,13 @@ class ExecutorState(Message):
         description="the safety verdict: protect = protective stop (an obstacle ahead, resumes by itself)",
     )
     pose: Pose2D | None = Field(default=None, description="the executor's odometry pose now")
+    range_ahead_m: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=100.0,
+        description="the ultrasonic range straight ahead (executor.ahead_sensor), None without a "
+        "fresh reading: how far the wall a dead end is judged by still is",
+    )
 
 
 class OperatorReset(Message):

@@ -500,7 +500,15 @@ class Controller:
             progress=max(0.0, min(1.0, fsm.progress)),
             estop=state.safety.estop,
             reason=(state.reason or fsm.note or fsm.state.lower())[:512],
+            range_ahead_m=self._range_ahead(state.safety, now),
         )
+
+    def _range_ahead(self, sstate: safety.SafetyState, now: float) -> float | None:
+        name = self.settings.ahead_sensor
+        if name is None or not self._fresh_ranges(sstate, now):
+            return None
+        value = dict(sstate.side_ranges).get(name)
+        return None if value is None else max(0.0, min(100.0, value))
 
 
 def side_openings(

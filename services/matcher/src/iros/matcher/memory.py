@@ -148,7 +148,8 @@ class JunctionMemory:
     junctions: list[Junction] = field(default_factory=list)
     current: Junction | None = None  # the junction the robot is leaving
 
-    def _near(self, pose: Pose2D) -> Junction | None:
+    def near(self, pose: Pose2D) -> Junction | None:
+        """The junction remembered within ``radius_m`` of ``pose`` (the nearest), if any."""
         near = [j for j in self.junctions if math.hypot(j.x - pose.x, j.y - pose.y) <= self.radius_m]
         return min(near, key=lambda j: math.hypot(j.x - pose.x, j.y - pose.y)) if near else None
 
@@ -162,7 +163,7 @@ class JunctionMemory:
     def at_turnover(self, pose: Pose2D) -> list[str]:
         """A turnover at ``pose``: the ways already taken from here (relative to the heading
         now; [] on a first visit), remembering the way the robot came by."""
-        j = self._near(pose)
+        j = self.near(pose)
         if j is None:
             j = Junction(pose.x, pose.y)
             self.junctions.append(j)

@@ -28,7 +28,7 @@ from iros.matcher.arrival import destination_from_goal
 from iros.matcher.decide import system_one
 from iros.matcher.embedding import TextEmbedder
 from iros.matcher.matching import CompiledTable, MatchResult, compile_table
-from iros.matcher.memory import JunctionMemory, TripMemory
+from iros.matcher.memory import Junction, JunctionMemory, TripMemory
 from iros.shared import text as grammar
 from iros.shared.config import MatcherSettings
 from iros.shared.messages import (
@@ -39,6 +39,7 @@ from iros.shared.messages import (
     ExecutorState,
     FrameSet,
     Goal,
+    OcrText,
     Pose2D,
     SceneDescription,
     TableRequest,
@@ -123,6 +124,28 @@ class _Turnover:
     scene: SceneDescription
     why: str
     match: MatchResult | None
+    junction: Junction | None = None  # the junction memory's place of this turnover
+
+
+@dataclass(frozen=True)
+class _Settled:
+    """System Two's Forward at a junction with no sign in sight or memory: the answer its
+    later turnovers take while the robot crosses it (matcher.settle_signless_junctions)."""
+
+    answer: Decision
+    junction: Junction
+    leg: int
+    plates: frozenset[str]  # room ids of the plates System Two was shown
+
+
+def _sign_lines(texts: list[OcrText]) -> bool:
+    """Whether any text reads as a sign line: an arrow, or a room range whose arrow was lost."""
+    return any((r := grammar.read(t.text)).arrow is not None or r.ranges for t in texts)
+
+
+def _plate_rooms(texts: list[OcrText]) -> frozenset[str]:
+    readings = [grammar.read(t.text) for t in texts]
+    return frozenset(str(room) for r in readings if r.kind == "plate" for room in r.rooms)
 
 
 def answer_for_held(answer: Decision, scene: SceneDescription) -> Decision:
@@ -161,11 +184,13 @@ class Trip:
         self.executor_turning = False  # from executor/state: a CW, CCW or TurnBack is running
         self.view_in_motion = False  # ... or a recovery: scenes are not decided on
         self.blocked_ahead = False  # the executor is in a protective stop (told to System Two)
+        self.range_ahead_m: float | None = None  # the executor's ultrasonic range straight ahead
         self.memory = TripMemory(keep_s=settings.memory_s)
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
         self.speedometer = Speedometer()  # scales the arrival lead (matcher.arrival_lead_speed_mps)
         self._numbers_leg = -1  # the leg on which the plates passed last asked System Two
+        self._settled: _Settled | None = None
 
     # -- inputs
 
@@ -186,6 +211,7 @@ class Trip:
         self.executor_turning = turning
         self.view_in_motion = state.state in VIEW_IN_MOTION
         self.blocked_ahead = state.safety == "protect"
+        self.range_ahead_m = state.range_ahead_m
 
     def on_goal(self, goal: Goal, now: float) -> list[Effect]:
         if self.goal is not None and goal == self.goal:
@@ -204,6 +230,7 @@ class Trip:
         self.memory = TripMemory(keep_s=self.settings.memory_s)
         self.junctions = JunctionMemory(radius_m=self.settings.junction_radius_m)
         self._numbers_leg = -1
+        self._settled = None
         self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
         return [self._request_table()]
 
@@ -308,17 +335,21 @@ class Trip:
             self.phase = Phase.ARRIVED
         if verdict.action is None:
             why = verdict.reason if self.compiled is not None else f"no table yet ({self.health})"
+            settled = self._settled_answer(scene, verdict.match)
+            if settled is not None:
+                return self._final(settled)
             return self._turnover(scene, why, verdict.match)
         behind = self._numbers_behind(verdict.action)
         if behind is not None:
             return self._turnover(scene, f"{verdict.reason}, but {behind}", verdict.match)
+        action, reason = self._up_to_the_wall(verdict.action, verdict.reason)
         return self._final(
             Decision(
                 seq=scene.seq,
                 stamp=scene.stamp,
-                action=verdict.action,
+                action=action,
                 source="arrival" if verdict.source == "arrival" else "system1",
-                reason=verdict.reason,
+                reason=reason,
                 matched=verdict.match.matched_conditions() if verdict.match is not None else [],
             )
         )
@@ -347,6 +378,7 @@ class Trip:
                 action, reason = HOLD, f"{reason}; EStop from System Two turned into Hold"
             if action.kind is ActionKind.IDLE:  # System Two judged the goal reached: the trip ends
                 self.phase = Phase.ARRIVED
+            self._settle(turnover, action, decision)
             effects += self._final(
                 Decision(
                     seq=scene.seq,
@@ -421,6 +453,61 @@ class Trip:
             self._numbers_leg = self.memory.leg
         return why
 
+    def _up_to_the_wall(self, action: Action, reason: str) -> tuple[Action, str]:
+        """System One's TurnBack (the dead-end row) with the wall ahead still farther than
+        matcher.dead_end_approach_m: Forward up to it first, as a person walks to the end of a
+        corridor before deciding it is one."""
+        limit, ahead = self.settings.dead_end_approach_m, self.range_ahead_m
+        if action.kind is not ActionKind.TURN_BACK or limit is None or ahead is None or ahead <= limit:
+            return action, reason
+        why = f"{reason}; the wall is {ahead:.1f} m ahead (> {limit:g} m): up to it before turning back"
+        return Action(kind=ActionKind.FORWARD), why[:2048]
+
+    def _settle(self, turnover: _Turnover, action: Action, decision: Decision) -> None:
+        """Remember System Two's Forward for a junction where no sign was in sight or memory."""
+        self._settled = None
+        shown = turnover.request.scene.texts  # with the signs the trip memory recalled
+        if (
+            self.settings.settle_signless_junctions
+            and decision.source != "timeout"
+            and action.kind is ActionKind.FORWARD
+            and turnover.junction is not None
+            and not _sign_lines(shown)
+        ):
+            self._settled = _Settled(
+                decision.model_copy(update={"action": action}), turnover.junction, self.memory.leg,
+                _plate_rooms(shown),
+            )  # fmt: skip
+
+    def _settled_answer(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
+        """System Two's Forward again for a turnover at the junction it settled: the same place
+        (junction memory), no turn since, Forward still matched, no sign now, no new plate; a
+        person who decided to go straight on does not stop again a metre further. None: ask."""
+        s = self._settled
+        if s is None or self.pose is None or self.blocked_ahead or s.leg != self.memory.leg:
+            return None
+        if self.junctions.near(self.pose) is not s.junction:
+            return None
+        if match is None or s.answer.action not in match.actions:
+            return None
+        if _sign_lines(scene.texts) or self.memory.recalled_signs(scene):
+            return None
+        if _plate_rooms(scene.texts) - s.plates:
+            return None
+        reason = (
+            f"the junction System Two answered at scene {s.answer.seq}, no sign or new plate since: "
+            f"{s.answer.reason}"
+        )
+        return s.answer.model_copy(
+            update={
+                "seq": scene.seq,
+                "stamp": scene.stamp,
+                "reason": reason[:2048],
+                "request_id": None,
+                "matched": match.matched_conditions(),
+            }
+        )
+
     def _request_table(self) -> RequestTable:
         assert self.goal is not None
         self._requests += 1
@@ -458,7 +545,7 @@ class Trip:
             table=self.table,
             deadline_s=min(self.settings.think_deadline_s, 600.0),
         )
-        turnover = _Turnover(request, scene, why, match)
+        turnover = _Turnover(request, scene, why, match, self.junctions.current)
         effects: list[Effect] = []
         if self.settings.hold_on_turnover:
             effects.append(

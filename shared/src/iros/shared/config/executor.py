@@ -125,6 +125,11 @@ class ExecutorSettings(Settings):
         default_factory=lambda: ["left", "right"],
         description="left and right side sensors that keep Forward centred ([]: VP heading only)",
     )
+    ahead_sensor: str | None = Field(
+        default="front",
+        description="the ultrasonic sensor straight ahead, reported on executor/state as range_ahead_m "
+        "(the matcher drives up to a dead end's wall before turning back); None: not reported",
+    )
     centring_lookahead_m: float = Field(
         default=3.0, gt=0.0, le=50.0, description="Forward aims at the corridor centre this far ahead"
     )

@@ -128,6 +128,22 @@ class MatcherSettings(Settings):
         "memory) running away from the goal's number ask System Two (once a corridor): a dead "
         "end ahead with the goal behind is turned back from early, not at its end wall",
     )
+    settle_signless_junctions: bool = Field(
+        default=True,
+        description="a junction where no sign was read on this corridor, answered 'Forward' by System "
+        "Two, stays answered while the robot crosses it (the same junction by junction_radius_m, no "
+        "turn since, no new door plate, Forward still matched): its next turnovers take that answer "
+        "again instead of stopping for another System Two latency each",
+    )
+    dead_end_approach_m: float | None = Field(
+        default=1.0,
+        gt=0.0,
+        le=10.0,
+        description="System One's dead-end row (TurnBack) is taken only with the wall ahead this close "
+        "(executor/state range_ahead_m); farther, the robot drives on up to it: a corner's or a "
+        "T-junction's opening shows on the side cameras only from its mouth, and turning back 2 m "
+        "short of it walks the corridor three times. None: turn back wherever the row matches",
+    )
     pause_while_turning: bool = Field(
         default=True,
         description="scenes that arrive while the executor runs an atomic turn (CW, CCW, TurnBack; "
