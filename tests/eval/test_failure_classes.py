@@ -2,7 +2,8 @@
 services/camera/examples/ (each file's header says which class it exercises).
 
 The robot must arrive at the goal's door (stop within 1 m of it along the corridor), by a
-route no longer than twice the shortest, without a collision. These floors are tests, not
+route no longer than twice the shortest, without a collision, walking no corridor more than
+twice. These floors are tests, not
 the measure: the measure is `iros eval` on floors the rules were not written against.
 """
 
@@ -54,9 +55,12 @@ def test_arrives_at_the_door(cores, floor: str, room: str) -> None:  # type: ign
         EpisodeSpec(str(path), room, 0, VARIANTS["iros"]), cores, SETTINGS, load_building(path)
     )
     summary = (
-        f"{floor}:{room} {record.end_reason}, {record.distance_m:.1f} m for {record.route_length_m:.1f} m"
+        f"{floor}:{room} {record.end_reason}, {record.distance_m:.1f} m for {record.route_length_m:.1f} m, "
+        f"corridor {record.corridor_most_walked} walked {record.corridor_walks_max}x"
     )
     assert record.arrived and record.final_distance_to_goal_m is not None, summary
     assert record.final_distance_to_goal_m <= 1.0, summary
     assert record.distance_m <= 2.0 * record.route_length_m + 2.0, summary
     assert record.collisions == 0, summary
+    # issue 16: never the same corridor more than twice (a dead end and back is two walks)
+    assert record.corridor_walks_max is not None and record.corridor_walks_max <= 2, summary

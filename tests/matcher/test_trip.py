@@ -426,3 +426,44 @@ def test_a_dead_end_is_turned_back_from_at_its_wall_not_metres_short(minilm: Cac
     trip.on_table_reply(request.request.request_id, dead, None, now=1.0)
     trip.on_executor_state(ExecutorState(stamp=1.0, state="Forward", range_ahead_m=3.1))
     assert decisions(trip.on_scene(dead_end(1)))[0].action == BACK
+
+
+def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: CachedEmbedder) -> None:
+    """A sign asked for the left before it was open: System Two answered Forward, then CCW
+    (Decision.then). The junction's next turnovers used to stop the robot for System Two each
+    (three 20 s asks to cover 1.5 m: residential 510 and textureless_a 209 ran out of time); now
+    the matcher drives on while the mouth is ahead and turns once it is beside the robot."""
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=0.0, yaw=0.0)))
+
+    sign = [ocr("301-310 <-", "right", "right")]
+    at(-2.0, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1, sign)))
+    plan = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="approach", then=LEFT)
+    trip.on_think_reply(think.request.request_id, plan, None, None)
+    mouth_ahead = side_branch(2, sign)
+    mouth_ahead = mouth_ahead.model_copy(
+        update={"spatial": [*mouth_ahead.spatial, fact("floor", "front", "left", "immediate", 0.2)]}
+    )
+    at(-1.0, 3.0)
+    effects = trip.on_scene(mouth_ahead)
+    assert thinks(effects) == []
+    (approach,) = decisions(effects)
+    assert approach.action == FORWARD and approach.then == LEFT and "still ahead" in approach.reason
+    at(0.0, 4.0)
+    effects = trip.on_scene(side_branch(3, sign))  # the left camera looks down the branch now
+    (turn,) = decisions(effects)
+    assert thinks(effects) == [] and turn.action == LEFT and turn.source == "system2"
+    assert "planned at scene 1" in turn.reason
+    # without the setting, or at another junction, System Two is asked as before
+    off = SETTINGS.model_copy(update={"follow_planned_turns": False})
+    trip, request = started(minilm, off)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    at(-2.0, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1, sign)))
+    trip.on_think_reply(think.request.request_id, plan, None, None)
+    at(0.0, 4.0)
+    assert thinks(trip.on_scene(side_branch(3, sign)))

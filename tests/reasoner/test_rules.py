@@ -249,10 +249,13 @@ def test_a_signs_turn_is_remembered_until_that_side_opens_through_the_backend() 
     def think(s, rid: str):
         return backend.think(ThinkRequest(request_id=rid, goal=GOAL, scene=s)).action
 
-    assert think(corridor, "k1") == FORWARD
+    first = backend.think(ThinkRequest(request_id="k1", goal=GOAL, scene=corridor))
+    # the plan goes out with the answer, so the matcher can carry it out without asking again
+    assert first.action == FORWARD and first.then == Action.parse("CCW(90)")
     assert think(branch_open, "k2") == Action.parse("CCW(90)")
     fresh = RuleBackend(ReasonerSettings())  # without the memory the branch alone says nothing
-    assert fresh.think(ThinkRequest(request_id="k3", goal=GOAL, scene=branch_open)).action == FORWARD
+    plain = fresh.think(ThinkRequest(request_id="k3", goal=GOAL, scene=branch_open))
+    assert plain.action == FORWARD and plain.then is None
 
 
 def test_a_sign_on_the_left_wall_faces_the_other_way_and_is_not_followed() -> None:

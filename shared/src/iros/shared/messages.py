@@ -480,6 +480,12 @@ class Decision(Message):
         description="the odometry pose of the scene this decision was made on (the executor "
         "reconciles it with where the robot is now)",
     )
+    then: Action | None = Field(
+        default=None,
+        description="System Two's next step at this junction: the turn a sign asked for before "
+        "that side was open (action Forward now, then CW(90) once the right side opens beside the "
+        "robot); the matcher carries it out at the junction's next turnovers without asking again",
+    )
 
 
 # --------------------------------------------------------------------------- executor

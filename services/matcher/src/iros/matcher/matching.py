@@ -57,7 +57,7 @@ def robot_direction(camera: CameraName, side: Side) -> Side | None:
     heading: their front and outer zones show what is on that side (a side passage, or a
     wall); their inner zone looks back across the heading and names no direction. A
     "down" wedge is the floor under a camera. This is the reading the rule-based reasoner
-    uses too (iros.reasoner.rules.floor_by_direction).
+    uses too (iros.shared.openings.floor_by_direction).
     """
     if side == "down":
         return "down"

@@ -29,6 +29,7 @@ from iros.matcher.decide import system_one
 from iros.matcher.embedding import TextEmbedder
 from iros.matcher.matching import CompiledTable, MatchResult, compile_table
 from iros.matcher.memory import Junction, JunctionMemory, TripMemory
+from iros.shared import openings
 from iros.shared import text as grammar
 from iros.shared.config import MatcherSettings
 from iros.shared.messages import (
@@ -138,6 +139,21 @@ class _Settled:
     plates: frozenset[str]  # room ids of the plates System Two was shown
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """System Two's Forward with a turn to follow once that side opens beside the robot
+    (Decision.then): carried out at this junction's later turnovers without asking again."""
+
+    answer: Decision
+    then: Action
+    junction: Junction
+    leg: int
+
+
+def _way(action: Action) -> str:
+    return {ActionKind.CW: "right", ActionKind.CCW: "left"}.get(action.kind, "forward")
+
+
 def _sign_lines(texts: list[OcrText]) -> bool:
     """Whether any text reads as a sign line: an arrow, or a room range whose arrow was lost."""
     return any((r := grammar.read(t.text)).arrow is not None or r.ranges for t in texts)
@@ -191,6 +207,7 @@ class Trip:
         self.speedometer = Speedometer()  # scales the arrival lead (matcher.arrival_lead_speed_mps)
         self._numbers_leg = -1  # the leg on which the plates passed last asked System Two
         self._settled: _Settled | None = None
+        self._plan: _Plan | None = None
 
     # -- inputs
 
@@ -231,6 +248,7 @@ class Trip:
         self.junctions = JunctionMemory(radius_m=self.settings.junction_radius_m)
         self._numbers_leg = -1
         self._settled = None
+        self._plan = None
         self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
         return [self._request_table()]
 
@@ -335,7 +353,7 @@ class Trip:
             self.phase = Phase.ARRIVED
         if verdict.action is None:
             why = verdict.reason if self.compiled is not None else f"no table yet ({self.health})"
-            settled = self._settled_answer(scene, verdict.match)
+            settled = self._planned(scene, verdict.match) or self._settled_answer(scene, verdict.match)
             if settled is not None:
                 return self._final(settled)
             return self._turnover(scene, why, verdict.match)
@@ -464,8 +482,21 @@ class Trip:
         return Action(kind=ActionKind.FORWARD), why[:2048]
 
     def _settle(self, turnover: _Turnover, action: Action, decision: Decision) -> None:
-        """Remember System Two's Forward for a junction where no sign was in sight or memory."""
+        """Remember System Two's Forward for a junction where no sign was in sight or memory,
+        and a turn it planned for when that side opens (Decision.then)."""
         self._settled = None
+        self._plan = None
+        then = decision.then
+        if (
+            self.settings.follow_planned_turns
+            and then is not None
+            and action.kind is ActionKind.FORWARD
+            and then.kind in (ActionKind.CW, ActionKind.CCW)
+            and turnover.junction is not None
+        ):
+            self._plan = _Plan(
+                decision.model_copy(update={"action": action}), then, turnover.junction, self.memory.leg
+            )
         shown = turnover.request.scene.texts  # with the signs the trip memory recalled
         if (
             self.settings.settle_signless_junctions
@@ -478,6 +509,39 @@ class Trip:
                 decision.model_copy(update={"action": action}), turnover.junction, self.memory.leg,
                 _plate_rooms(shown),
             )  # fmt: skip
+
+    def _planned(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
+        """The turn System Two planned at this junction, once its side is open beside the robot
+        (as the offline reasoner judges it: iros.shared.openings), or Forward up to it while the
+        mouth is still ahead; None (ask) at another place, after a turn, in a protective stop,
+        or when System One does not see that turn as possible any more."""
+        p = self._plan
+        if p is None or self.pose is None or self.blocked_ahead or p.leg != self.memory.leg:
+            return None
+        if self.junctions.near(self.pose) is not p.junction:
+            return None
+        if match is None or p.then not in match.actions:
+            return None
+        way = _way(p.then)
+        floor = openings.floor_by_direction(scene.spatial)
+        ahead = openings.floor_ahead(scene.spatial)
+        still_ahead = openings.opening_ahead(scene.spatial, way) and ahead >= openings.APPROACH_FLOOR
+        if floor[way] < openings.OPEN_FLOOR[way] or still_ahead:
+            action, what = Action(kind=ActionKind.FORWARD), f"the {way} opening is still ahead: up to it"
+        else:
+            action, what = p.then, f"the {way} is open beside the robot now"
+        reason = f"{what}, as System Two planned at scene {p.answer.seq}: {p.answer.reason}"
+        return p.answer.model_copy(
+            update={
+                "seq": scene.seq,
+                "stamp": scene.stamp,
+                "action": action,
+                "then": None if action == p.then else p.then,
+                "reason": reason[:2048],
+                "request_id": None,
+                "matched": match.matched_conditions(),
+            }
+        )
 
     def _settled_answer(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
         """System Two's Forward again for a turnover at the junction it settled: the same place

@@ -106,6 +106,10 @@ class RuleBackend:
             action=choice.action,
             source="system2",
             reason=f"rules: {choice.reason}"[:2048],
+            # a Forward that approaches a turn the sign asked for: the turn, for the matcher
+            then=rules.action_for(choice.pending, _turn(self.settings))
+            if choice.pending is not None and choice.action.kind is ActionKind.FORWARD
+            else None,
             latency_ms=total * 1000.0,
             request_id=request.request_id,
             reasoning=choice.reason,

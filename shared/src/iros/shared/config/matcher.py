@@ -135,6 +135,13 @@ class MatcherSettings(Settings):
         "turn since, no new door plate, Forward still matched): its next turnovers take that answer "
         "again instead of stopping for another System Two latency each",
     )
+    follow_planned_turns: bool = Field(
+        default=True,
+        description="System Two's Forward with a turn to follow (Decision.then: a sign asked for a "
+        "side that is not open yet) is carried out at that junction's next turnovers: Forward while "
+        "the mouth is still ahead, the turn once that side is open beside the robot, without "
+        "stopping for another System Two latency each time",
+    )
     dead_end_approach_m: float | None = Field(
         default=1.0,
         gt=0.0,
