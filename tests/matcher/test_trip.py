@@ -278,6 +278,13 @@ def test_system_two_is_told_when_the_executor_is_blocked_ahead(minilm: CachedEmb
     trip.on_executor_state(ExecutorState(stamp=2.0, state="Hold", safety="protect", reason="blocked: ..."))
     (blocked,) = thinks(trip.on_scene(t_junction(seq=2)))
     assert grammar.blocked_from_notes(blocked.request.scene.notes)
+    assert grammar.range_from_notes(blocked.request.scene.notes) is None
+    # moving, the range straight ahead goes with the question instead
+    trip.on_think_reply(blocked.request.request_id, None, None, None)
+    trip.on_executor_state(ExecutorState(stamp=3.0, state="Forward", range_ahead_m=3.4))
+    (ranged,) = thinks(trip.on_scene(t_junction(seq=3)))
+    assert grammar.range_from_notes(ranged.request.scene.notes) == 3.4
+    assert not grammar.blocked_from_notes(ranged.request.scene.notes)
 
 
 def test_speedometer_from_odometry() -> None:

@@ -200,6 +200,22 @@ def test_dead_end_turns_back() -> None:
     assert rules.decide(GOAL, s).action == Action(kind=ActionKind.TURN_BACK)
 
 
+def test_no_floor_seen_with_the_range_clear_ahead_is_no_dead_end_yet() -> None:
+    """A frame whose floor segmentation missed the corridor (residential 510 seed 1: 'no open
+    floor' 11 m before the corridor's end, the robot turned back and ran out of time): the
+    executor's range straight ahead (the matcher's note) says the way is clear."""
+    from iros.shared import text as grammar
+
+    walls = scene([wall("front", "front"), wall("left", "front"), wall("right", "front")])
+    clear = walls.model_copy(update={"notes": [grammar.range_note(4.2)]})
+    on = rules.decide(GOAL, clear)
+    assert on.action == FORWARD and "clear for 4.2 m" in on.reason
+    close = walls.model_copy(update={"notes": [grammar.range_note(0.7)]})
+    assert rules.decide(GOAL, close).action == Action(kind=ActionKind.TURN_BACK)
+    assert grammar.range_from_notes([grammar.range_note(4.2)]) == 4.2
+    assert grammar.range_from_notes(["Memory: x"]) is None
+
+
 def test_goal_room_from_text_or_destination() -> None:
     assert str(rules.goal_room(Goal(id="g", text="please go to room 306"))) == "306"
     assert str(rules.goal_room(Goal(id="g", text="find the lab", destination_text="A-412"))) == "A412"

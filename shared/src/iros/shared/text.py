@@ -345,6 +345,26 @@ def blocked_from_notes(notes: Sequence[str]) -> bool:
     return any(note.startswith(BLOCKED_NOTE) for note in notes)
 
 
+# The executor's ultrasonic range straight ahead, told to System Two: a corridor whose floor
+# the camera misses (a misread frame) is no dead end while the way ahead measures clear.
+RANGE_NOTE = "Range: the way straight ahead is clear for"
+
+
+def range_note(metres: float) -> str:
+    return f"{RANGE_NOTE} {metres:.1f} m (ultrasonic)"
+
+
+def range_from_notes(notes: Sequence[str]) -> float | None:
+    """The metres of the range note, None when there is none."""
+    for note in notes:
+        if note.startswith(RANGE_NOTE):
+            try:
+                return float(note[len(RANGE_NOTE) :].split()[0])
+            except (IndexError, ValueError):
+                return None
+    return None
+
+
 def ways_from_notes(notes: Sequence[str]) -> list[str]:
     """The ways of the junction note ('forward', 'left', 'right', 'back'), [] when there is none."""
     for note in notes:

@@ -590,10 +590,15 @@ class Trip:
             self._pending = None  # System One moved on; that turnover no longer matters
         return [PublishDecision(decision)]
 
-    def _blocked(self, scene: SceneDescription) -> SceneDescription:
-        if not self.blocked_ahead:
+    def _safety_notes(self, scene: SceneDescription) -> SceneDescription:
+        """The executor's protective stop, or its range straight ahead, as a note for System Two."""
+        if self.blocked_ahead:
+            note = grammar.BLOCKED_NOTE
+        elif self.range_ahead_m is not None:
+            note = grammar.range_note(self.range_ahead_m)
+        else:
             return scene
-        notes = [*scene.notes, grammar.BLOCKED_NOTE]
+        notes = [*scene.notes, note]
         return scene.model_copy(update={"notes": [n[:512] for n in notes][-32:]})
 
     def _turnover(self, scene: SceneDescription, why: str, match: MatchResult | None) -> list[Effect]:
@@ -604,7 +609,7 @@ class Trip:
             request_id=_short("k", self._requests, self.goal.id),
             goal=self.goal,
             # with the signs and plates read before it, and the ways taken from this junction
-            scene=self._blocked(self.junctions.recall(self.memory.recall(scene), self.pose)),
+            scene=self._safety_notes(self.junctions.recall(self.memory.recall(scene), self.pose)),
             frames=frames,
             table=self.table,
             deadline_s=min(self.settings.think_deadline_s, 600.0),

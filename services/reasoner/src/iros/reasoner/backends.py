@@ -128,6 +128,12 @@ def memory_cues(notes: Sequence[str], texts: Sequence[str] = ()) -> list[str]:
         )
     if text_grammar.blocked_from_notes(notes):
         cues.append(text_grammar.BLOCKED_NOTE + ": do not answer Forward; turn toward an open side or back.")
+    clear = text_grammar.range_from_notes(notes)
+    if clear is not None:
+        cues.append(
+            text_grammar.range_note(clear) + ": where no floor is seen ahead but the range is clear "
+            "beyond a metre, it is no dead end yet; answer Forward up to the end before TurnBack."
+        )
     if any(n.startswith(text_grammar.PLATES_NOTE) for n in cues):
         cues.append(
             "Door numbers run in order along a corridor (often odd on one side, even on the other): "

@@ -201,6 +201,7 @@ def goal_door(
 
 SIGN_SPAN_SCALE = 10.0  # a 10-room range counts half a single room's line
 NEAR_NUMBERS = 20  # an arm's first plate this close to the goal's number outweighs an arm unread
+DEAD_END_RANGE_M = 1.0  # a dead end's wall is this close on the range sensor (matcher.dead_end_approach_m)
 SIGN_TIE = 0.15  # a turn's sign vote within this share of straight on's is a tie: straight on
 PLATE_MIN_HEIGHT = 0.08  # a door plate this tall (image fraction) is within ~1.5 m
 PLATE_MIN_CENTRE_Y = signs.PLATE_MIN_CENTRE_Y
@@ -343,6 +344,14 @@ def decide(
     if not open_dirs:
         if blocked:
             return RuleDecision(action_for("back"), "blocked ahead and no open side: turn back")
+        clear = text_grammar.range_from_notes(scene.notes)
+        if clear is not None and clear > DEAD_END_RANGE_M:
+            return RuleDecision(
+                action_for("forward"),
+                f"no open floor seen, but the range ahead is clear for {clear:.1f} m: on up to the end "
+                "before turning back",
+                pending=pending,
+            )
         return RuleDecision(action_for("back"), "no open floor ahead, left or right: turn back")
     before = f"; taken from here before: {', '.join(sorted(again))}" if again else ""
     if "forward" in open_dirs:  # no cue says turn: keep going, as a person would
