@@ -465,6 +465,25 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     (turn,) = decisions(effects)
     assert thinks(effects) == [] and turn.action == LEFT and turn.source == "system2"
     assert "planned at scene 1" in turn.reason
+    # the turn done, the next question tells System Two the plan is over (a reasoner that
+    # keeps it would turn left again at the next junction), once
+    from iros.shared import text as grammar
+
+    trip.on_executor_state(ExecutorState(stamp=5.0, state="CCW", pose=Pose2D(x=0.0, y=0.0, yaw=0.7)))
+    trip.on_executor_state(ExecutorState(stamp=6.0, state="Forward", pose=Pose2D(x=0.0, y=5.0, yaw=1.57)))
+    (next_junction,) = thinks(trip.on_scene(side_branch(4)))
+    assert grammar.PLAN_ENDED_NOTE in next_junction.request.scene.notes
+    trip.on_think_reply(next_junction.request.request_id, None, None, None)
+    (later,) = thinks(trip.on_scene(side_branch(5)))
+    assert grammar.PLAN_ENDED_NOTE not in later.request.scene.notes
+    # a sign line in view that sends the goal another way is new evidence: asked
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    at(-2.0, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1, sign)))
+    trip.on_think_reply(think.request.request_id, plan, None, None)
+    at(0.0, 4.0)
+    assert thinks(trip.on_scene(side_branch(3, [ocr("305-309 ->", "front", "front")])))
     # without the setting, or at another junction, System Two is asked as before
     off = SETTINGS.model_copy(update={"follow_planned_turns": False})
     trip, request = started(minilm, off)

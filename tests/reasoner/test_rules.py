@@ -272,6 +272,12 @@ def test_a_signs_turn_is_remembered_until_that_side_opens_through_the_backend() 
     fresh = RuleBackend(ReasonerSettings())  # without the memory the branch alone says nothing
     plain = fresh.think(ThinkRequest(request_id="k3", goal=GOAL, scene=branch_open))
     assert plain.action == FORWARD and plain.then is None
+    # the matcher carried the turn out (or the robot passed it by): the plan is dropped
+    from iros.shared import text as grammar
+
+    backend.think(ThinkRequest(request_id="k4", goal=GOAL, scene=corridor))
+    ended = branch_open.model_copy(update={"notes": [grammar.PLAN_ENDED_NOTE]})
+    assert think(ended, "k5") == FORWARD
 
 
 def test_a_sign_on_the_left_wall_faces_the_other_way_and_is_not_followed() -> None:

@@ -333,6 +333,9 @@ PLATES_NOTE = f"{MEMORY_NOTE}: door plates passed on this corridor, oldest first
 
 
 JUNCTION_NOTE = f"{MEMORY_NOTE}: ways already taken from this junction (relative to the heading now): "
+# A turn System Two planned (Decision.then) was carried out by the matcher, or the robot left
+# that junction without it: a reasoner that keeps the plan itself must drop it.
+PLAN_ENDED_NOTE = f"{MEMORY_NOTE}: the turn planned at the last junction is done or was passed by"
 WAYS = ("forward", "left", "right", "back")
 
 

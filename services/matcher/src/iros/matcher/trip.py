@@ -208,6 +208,7 @@ class Trip:
         self._numbers_leg = -1  # the leg on which the plates passed last asked System Two
         self._settled: _Settled | None = None
         self._plan: _Plan | None = None
+        self._plan_ended = False  # told to System Two with the next turnover
 
     # -- inputs
 
@@ -229,6 +230,12 @@ class Trip:
         self.view_in_motion = state.state in VIEW_IN_MOTION
         self.blocked_ahead = state.safety == "protect"
         self.range_ahead_m = state.range_ahead_m
+        plan = self._plan
+        if plan is not None and (
+            plan.leg != self.memory.leg
+            or (self.pose is not None and self.junctions.near(self.pose) is not plan.junction)
+        ):
+            self._plan, self._plan_ended = None, True  # turned (by it or otherwise), or passed by
 
     def on_goal(self, goal: Goal, now: float) -> list[Effect]:
         if self.goal is not None and goal == self.goal:
@@ -249,6 +256,7 @@ class Trip:
         self._numbers_leg = -1
         self._settled = None
         self._plan = None
+        self._plan_ended = False
         self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
         return [self._request_table()]
 
@@ -523,6 +531,8 @@ class Trip:
         if match is None or p.then not in match.actions:
             return None
         way = _way(p.then)
+        if self._sign_elsewhere(scene.texts, way):
+            return None  # a sign line in view sends the goal another way: new evidence, ask
         floor = openings.floor_by_direction(scene.spatial)
         ahead = openings.floor_ahead(scene.spatial)
         still_ahead = openings.opening_ahead(scene.spatial, way) and ahead >= openings.APPROACH_FLOOR
@@ -542,6 +552,19 @@ class Trip:
                 "matched": match.matched_conditions(),
             }
         )
+
+    def _sign_elsewhere(self, texts: list[OcrText], way: str) -> bool:
+        """A sign line in view lists the goal with an arrow other than ``way``."""
+        goal = parse_room(self.destination_text or "")
+        if goal is None:
+            return False
+        for t in texts:
+            r = grammar.read(t.text)
+            if r.arrow is None or r.arrow == way:
+                continue
+            if any(rng.holds(goal) for rng in r.ranges) or any(room.same_room(goal) for room in r.rooms):
+                return True
+        return False
 
     def _settled_answer(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
         """System Two's Forward again for a turnover at the junction it settled: the same place
@@ -591,14 +614,18 @@ class Trip:
         return [PublishDecision(decision)]
 
     def _safety_notes(self, scene: SceneDescription) -> SceneDescription:
-        """The executor's protective stop, or its range straight ahead, as a note for System Two."""
+        """The executor's protective stop or its range straight ahead, and a planned turn that
+        ended, as notes for System Two."""
+        notes = list(scene.notes)
+        if self._plan_ended:
+            notes.append(grammar.PLAN_ENDED_NOTE)
+            self._plan_ended = False
         if self.blocked_ahead:
-            note = grammar.BLOCKED_NOTE
+            notes.append(grammar.BLOCKED_NOTE)
         elif self.range_ahead_m is not None:
-            note = grammar.range_note(self.range_ahead_m)
-        else:
+            notes.append(grammar.range_note(self.range_ahead_m))
+        if len(notes) == len(scene.notes):
             return scene
-        notes = [*scene.notes, note]
         return scene.model_copy(update={"notes": [n[:512] for n in notes][-32:]})
 
     def _turnover(self, scene: SceneDescription, why: str, match: MatchResult | None) -> list[Effect]:

@@ -95,7 +95,10 @@ class RuleBackend:
             request.scene,
             destination_text=destination,
             turn_degrees=_turn(self.settings),
-            pending=self._pending.get(request.goal.id),
+            # the matcher carried the planned turn out, or the robot passed it by: no plan left
+            pending=None
+            if text_grammar.PLAN_ENDED_NOTE in request.scene.notes
+            else self._pending.get(request.goal.id),
             door=self.door,
         )
         self._pending = {request.goal.id: choice.pending}  # one trip at a time
