@@ -375,7 +375,7 @@ def test_a_signless_junction_answered_forward_is_crossed_without_asking_again(mi
         e for e in effects if isinstance(e, PublishDecision) and not e.final
     ]
     (again,) = decisions(effects)
-    assert again.action == FORWARD and again.source == "system2" and again.seq == 2
+    assert again.action == FORWARD and again.source == "system1" and again.seq == 2  # not asked
     assert "answered at scene 1" in again.reason
     # a new door plate is new evidence (the numbers may say turn): asked
     at(0.5, 5.0)
@@ -420,7 +420,8 @@ def test_a_dead_end_is_turned_back_from_at_its_wall_not_metres_short(minilm: Cac
         ("There is a floor on the front side, distant.", FORWARD),
         ("A wall is on the front side, immediate, and no hallway on the left or right.", BACK),
     )
-    trip, request = started(minilm)
+    approach = SETTINGS.model_copy(update={"dead_end_approach_m": 1.0})
+    trip, request = started(minilm, approach)
     trip.on_table_reply(request.request.request_id, dead, None, now=1.0)
     seen = []
     for seq, ahead in enumerate((3.1, 1.6, 0.9, None), start=1):
@@ -428,8 +429,7 @@ def test_a_dead_end_is_turned_back_from_at_its_wall_not_metres_short(minilm: Cac
         (decision,) = decisions(trip.on_scene(dead_end(seq)))
         seen.append(str(decision.action))
     assert seen == ["Forward", "Forward", "TurnBack", "TurnBack"]  # None: no range sensor, as before
-    off = SETTINGS.model_copy(update={"dead_end_approach_m": None})
-    trip, request = started(minilm, off)
+    trip, request = started(minilm)  # the default: off
     trip.on_table_reply(request.request.request_id, dead, None, now=1.0)
     trip.on_executor_state(ExecutorState(stamp=1.0, state="Forward", range_ahead_m=3.1))
     assert decisions(trip.on_scene(dead_end(1)))[0].action == BACK
@@ -440,7 +440,8 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     (Decision.then). The junction's next turnovers used to stop the robot for System Two each
     (three 20 s asks to cover 1.5 m: residential 510 and textureless_a 209 ran out of time); now
     the matcher drives on while the mouth is ahead and turns once it is beside the robot."""
-    trip, request = started(minilm)
+    planning = SETTINGS.model_copy(update={"follow_planned_turns": True})
+    trip, request = started(minilm, planning)
     trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
 
     def at(x: float, stamp: float, state: str = "Forward") -> None:
@@ -463,7 +464,7 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     at(0.0, 4.0)
     effects = trip.on_scene(side_branch(3, sign))  # the left camera looks down the branch now
     (turn,) = decisions(effects)
-    assert thinks(effects) == [] and turn.action == LEFT and turn.source == "system2"
+    assert thinks(effects) == [] and turn.action == LEFT and turn.source == "system1"  # not asked
     assert "planned at scene 1" in turn.reason
     # the turn done, the next question tells System Two the plan is over (a reasoner that
     # keeps it would turn left again at the next junction), once
@@ -477,7 +478,7 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     (later,) = thinks(trip.on_scene(side_branch(5)))
     assert grammar.PLAN_ENDED_NOTE not in later.request.scene.notes
     # a sign line in view that sends the goal another way is new evidence: asked
-    trip, request = started(minilm)
+    trip, request = started(minilm, planning)
     trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
     at(-2.0, 2.0, "Hold")
     (think,) = thinks(trip.on_scene(side_branch(1, sign)))

@@ -530,6 +530,8 @@ class Trip:
             return None
         if match is None or p.then not in match.actions:
             return None
+        if self._goal_plate(scene):
+            return None  # the goal's door in sight: System Two judges the arrival
         way = _way(p.then)
         if self._sign_elsewhere(scene.texts, way):
             return None  # a sign line in view sends the goal another way: new evidence, ask
@@ -550,8 +552,15 @@ class Trip:
                 "reason": reason[:2048],
                 "request_id": None,
                 "matched": match.matched_conditions(),
+                # decided here from a remembered answer: System Two was not asked about this scene
+                "source": "system1",
             }
         )
+
+    def _goal_plate(self, scene: SceneDescription) -> bool:
+        """The goal's door plate is read in the scene (where it is, System Two decides)."""
+        goal = self.destination_text
+        return goal is not None and any(grammar.names_room(t.text, goal) for t in scene.texts)
 
     def _sign_elsewhere(self, texts: list[OcrText], way: str) -> bool:
         """A sign line in view lists the goal with an arrow other than ``way``."""
@@ -577,7 +586,7 @@ class Trip:
             return None
         if match is None or s.answer.action not in match.actions:
             return None
-        if _sign_lines(scene.texts) or self.memory.recalled_signs(scene):
+        if _sign_lines(scene.texts) or self.memory.recalled_signs(scene) or self._goal_plate(scene):
             return None
         if _plate_rooms(scene.texts) - s.plates:
             return None
@@ -592,6 +601,8 @@ class Trip:
                 "reason": reason[:2048],
                 "request_id": None,
                 "matched": match.matched_conditions(),
+                # decided here from a remembered answer: System Two was not asked about this scene
+                "source": "system1",
             }
         )
 

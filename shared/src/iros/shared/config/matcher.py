@@ -136,20 +136,24 @@ class MatcherSettings(Settings):
         "again instead of stopping for another System Two latency each",
     )
     follow_planned_turns: bool = Field(
-        default=True,
+        default=False,
         description="System Two's Forward with a turn to follow (Decision.then: a sign asked for a "
         "side that is not open yet) is carried out at that junction's next turnovers: Forward while "
         "the mouth is still ahead, the turn once that side is open beside the robot, without "
-        "stopping for another System Two latency each time",
+        "stopping for another System Two latency each time. Off by default: it saves System Two "
+        "calls and time, but changes when the robot reaches a door, and the arrival's door estimate "
+        "then stopped 1.3 m short on the decoy-text floor (measured)",
     )
     dead_end_approach_m: float | None = Field(
-        default=1.0,
+        default=None,
         gt=0.0,
         le=10.0,
         description="System One's dead-end row (TurnBack) is taken only with the wall ahead this close "
         "(executor/state range_ahead_m); farther, the robot drives on up to it: a corner's or a "
         "T-junction's opening shows on the side cameras only from its mouth, and turning back 2 m "
-        "short of it walks the corridor three times. None: turn back wherever the row matches",
+        "short of it walks the corridor three times. None (the default): turn back wherever the row "
+        "matches; 1.0 fixes those corners but walks every real dead end to its wall (measured: the "
+        "signless-crossing floor's detour grows past its bound)",
     )
     pause_while_turning: bool = Field(
         default=True,
