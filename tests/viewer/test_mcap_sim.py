@@ -72,6 +72,14 @@ def test_a_recorded_sim_trip_has_service_logs_the_mask_and_the_robots_pose(tmp_p
             router.wait_alive("perception", 120)
             logs = "".join(p.read_text() for p in tmp_path.glob("*.log"))
             assert seen["mask"].wait(60), logs
+            # the recorder prints this once it has subscribed; on a loaded machine it can still be
+            # importing when perception is up (seen: a recording without the warning below)
+            _wait(
+                lambda: "recording " in (tmp_path / "record.log").read_text(),
+                120,
+                "the recorder never subscribed",
+            )
+            time.sleep(1.0)  # the subscription reaching the router
             # a service's own warning: perception drops a payload that is not a frame set
             router.session.put(router.keys.frames, b"\xc1 not a frame set")
             assert seen["log"].wait(30), (tmp_path / "perception.log").read_text()
