@@ -477,20 +477,18 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     trip.on_think_reply(next_junction.request.request_id, None, None, None)
     (later,) = thinks(trip.on_scene(side_branch(5)))
     assert grammar.PLAN_ENDED_NOTE not in later.request.scene.notes
+
+    def planned_then_at_the_mouth(settings: MatcherSettings, texts: list[OcrText]) -> list:
+        nonlocal trip
+        trip, request = started(minilm, settings)
+        trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+        at(-2.0, 2.0, "Hold")
+        (think,) = thinks(trip.on_scene(side_branch(1, sign)))
+        trip.on_think_reply(think.request.request_id, plan, None, None)
+        at(0.0, 4.0)
+        return thinks(trip.on_scene(side_branch(3, texts)))
+
     # a sign line in view that sends the goal another way is new evidence: asked
-    trip, request = started(minilm, planning)
-    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
-    at(-2.0, 2.0, "Hold")
-    (think,) = thinks(trip.on_scene(side_branch(1, sign)))
-    trip.on_think_reply(think.request.request_id, plan, None, None)
-    at(0.0, 4.0)
-    assert thinks(trip.on_scene(side_branch(3, [ocr("305-309 ->", "front", "front")])))
-    # without the setting, or at another junction, System Two is asked as before
-    off = SETTINGS.model_copy(update={"follow_planned_turns": False})
-    trip, request = started(minilm, off)
-    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
-    at(-2.0, 2.0, "Hold")
-    (think,) = thinks(trip.on_scene(side_branch(1, sign)))
-    trip.on_think_reply(think.request.request_id, plan, None, None)
-    at(0.0, 4.0)
-    assert thinks(trip.on_scene(side_branch(3, sign)))
+    assert planned_then_at_the_mouth(planning, [ocr("305-309 ->", "front", "front")])
+    # without the setting System Two is asked as before
+    assert planned_then_at_the_mouth(SETTINGS.model_copy(update={"follow_planned_turns": False}), sign)

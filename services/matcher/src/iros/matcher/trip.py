@@ -150,6 +150,22 @@ class _Plan:
     leg: int
 
 
+def _remembered(
+    answer: Decision, scene: SceneDescription, match: MatchResult, reason: str, **update: object
+) -> Decision:
+    """System Two's earlier ``answer`` as the decision for ``scene``: decided here from memory,
+    so System One's (System Two was not asked about this scene)."""
+    fields = {
+        "seq": scene.seq,
+        "stamp": scene.stamp,
+        "reason": reason[:2048],
+        "request_id": None,
+        "matched": match.matched_conditions(),
+        "source": "system1",
+    }
+    return answer.model_copy(update=fields | update)
+
+
 def _way(action: Action) -> str:
     return {ActionKind.CW: "right", ActionKind.CCW: "left"}.get(action.kind, "forward")
 
@@ -543,18 +559,8 @@ class Trip:
         else:
             action, what = p.then, f"the {way} is open beside the robot now"
         reason = f"{what}, as System Two planned at scene {p.answer.seq}: {p.answer.reason}"
-        return p.answer.model_copy(
-            update={
-                "seq": scene.seq,
-                "stamp": scene.stamp,
-                "action": action,
-                "then": None if action == p.then else p.then,
-                "reason": reason[:2048],
-                "request_id": None,
-                "matched": match.matched_conditions(),
-                # decided here from a remembered answer: System Two was not asked about this scene
-                "source": "system1",
-            }
+        return _remembered(
+            p.answer, scene, match, reason, action=action, then=None if action == p.then else p.then
         )
 
     def _goal_plate(self, scene: SceneDescription) -> bool:
@@ -594,17 +600,7 @@ class Trip:
             f"the junction System Two answered at scene {s.answer.seq}, no sign or new plate since: "
             f"{s.answer.reason}"
         )
-        return s.answer.model_copy(
-            update={
-                "seq": scene.seq,
-                "stamp": scene.stamp,
-                "reason": reason[:2048],
-                "request_id": None,
-                "matched": match.matched_conditions(),
-                # decided here from a remembered answer: System Two was not asked about this scene
-                "source": "system1",
-            }
-        )
+        return _remembered(s.answer, scene, match, reason)
 
     def _request_table(self) -> RequestTable:
         assert self.goal is not None
