@@ -86,3 +86,24 @@ def test_a_turn_decided_before_the_mouth_drives_up_to_the_branch_centre_first() 
     spot = hold.model_copy(update={"turn_entry_m": 0.0})
     world, _ = run_lockstep(Pose(11.0, 0.0, 0.0), "CCW(90)", 20.0, redecide_s=None, settings=spot)
     assert abs(world.pose.x - 11.0) < 0.1
+
+
+@pytest.mark.parametrize(
+    ("where", "pose", "expected"),
+    [
+        ("3 m before the L corner's end wall", Pose(-2.5, 0.0, 0.0), ["left"]),
+        ("5 m before it: the mouth is beyond the diagonals' reach", Pose(-4.0, 0.0, 0.0), []),
+        ("facing the start's dead end, 2.5 m from it", Pose(-6.5, 0.0, math.pi), []),
+    ],
+)
+def test_the_simulators_ranges_tell_a_corner_from_a_dead_end(where: str, pose: Pose, expected: list) -> None:
+    """glass seed 1 begins in a corridor whose far end is an L corner (the way on opens to the
+    left at x = -1..1) and whose near end, behind the start, is a dead end: the two scenes
+    System One's dead-end row confused (session 7: the corridor walked three times)."""
+    from iros.executor.safety import openings_ahead
+
+    from .sim_loop import sim_building, sim_world
+
+    building = sim_building.make_building("glass", 1)
+    world = sim_world.SimWorld(building, pose=pose, rig=sim_world.CameraRig(()))
+    assert openings_ahead(world.ranges(0.0).ranges_m, ExecutorSettings()) == expected, where

@@ -462,3 +462,24 @@ def test_the_state_reports_the_range_straight_ahead_while_it_is_fresh() -> None:
     assert stale.status.range_ahead_m is None  # an old range is no distance to decide by
     off = Loop(Controller(settings(ahead_sensor=None)))
     assert off.step(ranges=reading).status.range_ahead_m is None
+
+
+def test_the_state_reports_a_side_opening_the_diagonal_sensors_see_ahead() -> None:
+    """A 2 m corridor, centred: the 30° sensors cross the side walls ~1.75 m away. Reading
+    farther is an opening ahead on that side (a corner's mouth), which the matcher does not
+    take for a dead end; a side sensor reading open is one beside."""
+    loop = Loop(Controller(settings()))
+    walls = {"front": 3.0, "front_left": 1.75, "front_right": 1.8, "left": 0.75, "right": 0.75}
+    assert loop.step(ranges=RangeReading(stamp=0.0, ranges_m=walls)).status.openings_ahead == []
+    corner = {**walls, "front_left": 3.8}
+    assert loop.step(ranges=RangeReading(stamp=0.1, ranges_m=corner)).status.openings_ahead == ["left"]
+    beside = {**walls, "right": 4.0, "front_right": 2.2}
+    assert loop.step(ranges=RangeReading(stamp=0.2, ranges_m=beside)).status.openings_ahead == ["right"]
+    off_centre = {**walls, "left": 0.35, "front_left": 0.95, "right": 1.15, "front_right": 2.55}
+    assert loop.step(ranges=RangeReading(stamp=0.3, ranges_m=off_centre)).status.openings_ahead == []
+    no_diagonals = {"front": 3.0, "left": 0.75, "right": 0.75}
+    assert loop.step(ranges=RangeReading(stamp=0.4, ranges_m=no_diagonals)).status.openings_ahead is None
+    stale = loop.run(2 * loop.c.settings.range_fresh_s)
+    assert stale.status.openings_ahead is None
+    off = Loop(Controller(settings(diagonal_sensors=[])))
+    assert off.step(ranges=RangeReading(stamp=0.0, ranges_m=corner)).status.openings_ahead is None

@@ -414,22 +414,35 @@ def test_a_junction_stays_unsettled_where_a_person_would_look_again(
 def test_a_dead_end_is_turned_back_from_at_its_wall_not_metres_short(minilm: CachedEmbedder) -> None:
     """The dead-end row matches a corner's end wall from 2-3 m before its mouth, where the side
     cameras do not see the opening yet: session 7's glass 304 and textureless_b 103 turned back
-    there and walked the first corridor 3 and 5 times. With the wall farther than
-    matcher.dead_end_approach_m (the executor's ultrasonic range ahead), the robot drives on."""
+    there and walked the first corridor 3 and 5 times. The robot drives on while the wall is
+    farther than matcher.dead_end_confirm_m, or than dead_end_approach_m while a diagonal sensor
+    sees a side opening ahead (executor/state openings_ahead); a real dead end is turned back
+    from at dead_end_confirm_m, not walked to its wall."""
     dead = table(
         ("There is a floor on the front side, distant.", FORWARD),
         ("A wall is on the front side, immediate, and no hallway on the left or right.", BACK),
     )
-    approach = SETTINGS.model_copy(update={"dead_end_approach_m": 1.0})
-    trip, request = started(minilm, approach)
+    trip, request = started(minilm)  # the defaults: 1.0 m, 2.5 m
     trip.on_table_reply(request.request.request_id, dead, None, now=1.0)
     seen = []
-    for seq, ahead in enumerate((3.1, 1.6, 0.9, None), start=1):
-        trip.on_executor_state(ExecutorState(stamp=float(seq), state="Forward", range_ahead_m=ahead))
+    readings = [
+        (3.1, []),
+        (2.2, ["left"]),
+        (1.6, ["left"]),
+        (0.9, ["left"]),
+        (2.2, []),
+        (2.2, None),
+        (None, None),
+    ]
+    for seq, (ahead, opening) in enumerate(readings, start=1):
+        state = ExecutorState(stamp=float(seq), state="Forward", range_ahead_m=ahead, openings_ahead=opening)
+        trip.on_executor_state(state)
         (decision,) = decisions(trip.on_scene(dead_end(seq)))
         seen.append(str(decision.action))
-    assert seen == ["Forward", "Forward", "TurnBack", "TurnBack"]  # None: no range sensor, as before
-    trip, request = started(minilm)  # the default: off
+    # None: no diagonal sensors (the confirm distance alone), no range sensor (as the row says)
+    assert seen == ["Forward", "Forward", "Forward", "TurnBack", "TurnBack", "TurnBack", "TurnBack"]
+    anywhere = SETTINGS.model_copy(update={"dead_end_approach_m": None})
+    trip, request = started(minilm, anywhere)
     trip.on_table_reply(request.request.request_id, dead, None, now=1.0)
     trip.on_executor_state(ExecutorState(stamp=1.0, state="Forward", range_ahead_m=3.1))
     assert decisions(trip.on_scene(dead_end(1)))[0].action == BACK

@@ -514,6 +514,13 @@ class ExecutorState(Message):
         description="the ultrasonic range straight ahead (executor.ahead_sensor), None without a "
         "fresh reading: how far the wall a dead end is judged by still is",
     )
+    openings_ahead: list[Literal["left", "right"]] | None = Field(
+        default=None,
+        max_length=2,
+        description="sides whose diagonal ultrasonic sensor sees past where the side wall would "
+        "be (executor.diagonal_sensors): an opening ahead there, or beside; None without fresh "
+        "diagonal and side ranges. A wall ahead with neither side open is a dead end",
+    )
 
 
 class OperatorReset(Message):

@@ -501,6 +501,11 @@ class Controller:
             estop=state.safety.estop,
             reason=(state.reason or fsm.note or fsm.state.lower())[:512],
             range_ahead_m=self._range_ahead(state.safety, now),
+            openings_ahead=(
+                safety.openings_ahead(dict(state.safety.side_ranges), self.settings)
+                if self._fresh_ranges(state.safety, now)
+                else None
+            ),
         )
 
     def _range_ahead(self, sstate: safety.SafetyState, now: float) -> float | None:

@@ -90,6 +90,32 @@ def lateral_offset(ranges: dict[str, float], settings: ExecutorSettings) -> floa
     return (left - right) / 2.0
 
 
+def openings_ahead(
+    ranges: Mapping[str, float], settings: ExecutorSettings
+) -> list[Literal["left", "right"]] | None:
+    """The sides ("left", "right") where the diagonal sensor reads past the point its ray would
+    cross the side wall the side sensor measures (an opening ahead there), or where the side
+    sensor itself reads open (one beside); None when a sensor of the pair is missing or off."""
+    if not settings.diagonal_sensors or not settings.centring_sensors:
+        return None
+    out: list[Literal["left", "right"]] = []
+    bearing = math.radians(settings.diagonal_bearing_deg)
+    sides: tuple[Literal["left", "right"], ...] = ("left", "right")
+    for side, diag_name, side_name in zip(
+        sides, settings.diagonal_sensors, settings.centring_sensors, strict=True
+    ):
+        diag, lateral = ranges.get(diag_name), ranges.get(side_name)
+        if diag is None or lateral is None:
+            return None
+        # the wall at `lateral` crosses a ray at this bearing lateral / sin(bearing) away
+        if (
+            lateral > settings.centring_max_range_m
+            or diag > lateral / math.sin(bearing) + settings.diagonal_margin_m
+        ):
+            out.append(side)
+    return out
+
+
 def observe_range(
     state: SafetyState, reading: RangeReading, now: float, settings: ExecutorSettings
 ) -> SafetyState:

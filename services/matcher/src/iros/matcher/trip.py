@@ -217,6 +217,7 @@ class Trip:
         self.view_in_motion = False  # ... or a recovery: scenes are not decided on
         self.blocked_ahead = False  # the executor is in a protective stop (told to System Two)
         self.range_ahead_m: float | None = None  # the executor's ultrasonic range straight ahead
+        self.openings_ahead: list[str] | None = None  # sides its diagonal sensors see open ahead
         self.memory = TripMemory(keep_s=settings.memory_s)
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
@@ -246,6 +247,7 @@ class Trip:
         self.view_in_motion = state.state in VIEW_IN_MOTION
         self.blocked_ahead = state.safety == "protect"
         self.range_ahead_m = state.range_ahead_m
+        self.openings_ahead = state.openings_ahead
         plan = self._plan
         if plan is not None and (
             plan.leg != self.memory.leg
@@ -496,13 +498,22 @@ class Trip:
         return why
 
     def _up_to_the_wall(self, action: Action, reason: str) -> tuple[Action, str]:
-        """System One's TurnBack (the dead-end row) with the wall ahead still farther than
-        matcher.dead_end_approach_m: Forward up to it first, as a person walks to the end of a
-        corridor before deciding it is one."""
-        limit, ahead = self.settings.dead_end_approach_m, self.range_ahead_m
-        if action.kind is not ActionKind.TURN_BACK or limit is None or ahead is None or ahead <= limit:
+        """System One's TurnBack (the dead-end row) is taken at the wall: with the wall ahead
+        within matcher.dead_end_approach_m, or within matcher.dead_end_confirm_m while neither
+        diagonal ultrasonic sensor sees a side opening ahead (executor/state openings_ahead).
+        Farther, or with a side opening ahead, Forward: a corner's mouth shows on the side
+        cameras only once the robot is in it, and the dead-end row matches 2-3 m before."""
+        s, ahead = self.settings, self.range_ahead_m
+        if action.kind is not ActionKind.TURN_BACK or s.dead_end_approach_m is None or ahead is None:
             return action, reason
-        why = f"{reason}; the wall is {ahead:.1f} m ahead (> {limit:g} m): up to it before turning back"
+        if ahead <= s.dead_end_approach_m:
+            return action, reason
+        opening = self.openings_ahead or []
+        limit = s.dead_end_approach_m if opening or s.dead_end_confirm_m is None else s.dead_end_confirm_m
+        if ahead <= limit:
+            return action, f"{reason}; the wall {ahead:.1f} m ahead, no side opening before it"[:2048]
+        seen = f"an opening on the {' and '.join(opening)} ahead, " if opening else ""
+        why = f"{reason}; {seen}the wall is {ahead:.1f} m ahead (> {limit:g} m): up to it"
         return Action(kind=ActionKind.FORWARD), why[:2048]
 
     def _settle(self, turnover: _Turnover, action: Action, decision: Decision) -> None:

@@ -130,6 +130,24 @@ class ExecutorSettings(Settings):
         description="the ultrasonic sensor straight ahead, reported on executor/state as range_ahead_m "
         "(the matcher drives up to a dead end's wall before turning back); None: not reported",
     )
+    diagonal_sensors: list[str] = Field(
+        default_factory=lambda: ["front_left", "front_right"],
+        description="the left and right sensors looking diagonally ahead; with the side sensors "
+        "(centring_sensors) they tell a side opening ahead from a side wall, reported on "
+        "executor/state as openings_ahead ([]: not reported)",
+    )
+    diagonal_bearing_deg: float = Field(
+        default=30.0, gt=5.0, lt=85.0, description="how far off straight ahead the diagonal sensors look"
+    )
+    diagonal_margin_m: float = Field(
+        default=0.5,
+        gt=0.0,
+        le=10.0,
+        description="a diagonal range this much beyond side range / sin(diagonal_bearing_deg), where "
+        "the side wall would cross its ray, is an opening ahead on that side. Small on purpose: an "
+        "opening taken for a wall turns the robot back short of a corner (the corridor walked again), "
+        "a wall taken for an opening only walks a dead end to matcher.dead_end_approach_m",
+    )
     centring_lookahead_m: float = Field(
         default=3.0, gt=0.0, le=50.0, description="Forward aims at the corridor centre this far ahead"
     )
@@ -321,6 +339,10 @@ class ExecutorSettings(Settings):
         if self.centring_sensors and len(self.centring_sensors) != 2:
             raise ValueError(
                 f"centring_sensors must name two sensors [left, right] or none, got {self.centring_sensors}"
+            )
+        if self.diagonal_sensors and len(self.diagonal_sensors) != 2:
+            raise ValueError(
+                f"diagonal_sensors must name two sensors [left, right] or none, got {self.diagonal_sensors}"
             )
         if self.forward_speed_mps > self.max_speed_mps:
             raise ValueError(

@@ -145,15 +145,24 @@ class MatcherSettings(Settings):
         "then stopped 1.3 m short on the decoy-text floor (measured)",
     )
     dead_end_approach_m: float | None = Field(
-        default=None,
+        default=1.0,
         gt=0.0,
         le=10.0,
-        description="System One's dead-end row (TurnBack) is taken only with the wall ahead this close "
-        "(executor/state range_ahead_m); farther, the robot drives on up to it: a corner's or a "
-        "T-junction's opening shows on the side cameras only from its mouth, and turning back 2 m "
-        "short of it walks the corridor three times. None (the default): turn back wherever the row "
-        "matches; 1.0 fixes those corners but walks every real dead end to its wall (measured: the "
-        "signless-crossing floor's detour grows past its bound)",
+        description="System One's dead-end row (TurnBack) is taken with the wall ahead this close "
+        "(executor/state range_ahead_m), or within dead_end_confirm_m with no side opening ahead; "
+        "farther, the robot drives on up to it: a corner's or a T-junction's opening shows on the "
+        "side cameras only from its mouth, and turning back 2-3 m short of it walked the corridor "
+        "three to five times (measured). None: turn back wherever the row matches",
+    )
+    dead_end_confirm_m: float | None = Field(
+        default=2.5,
+        gt=0.0,
+        le=10.0,
+        description="the wall ahead this close and neither diagonal sensor seeing a side opening "
+        "(executor/state openings_ahead) is a dead end: turn back here rather than at "
+        "dead_end_approach_m. The diagonals see a side opening whose mouth is within ~1.7 m ahead "
+        "in a 2 m corridor, so an L corner's shows with its end wall ~3.5 m away. None: walk every "
+        "dead end to dead_end_approach_m",
     )
     pause_while_turning: bool = Field(
         default=True,
