@@ -481,5 +481,10 @@ def test_the_state_reports_a_side_opening_the_diagonal_sensors_see_ahead() -> No
     assert loop.step(ranges=RangeReading(stamp=0.4, ranges_m=no_diagonals)).status.openings_ahead is None
     stale = loop.run(2 * loop.c.settings.range_fresh_s)
     assert stale.status.openings_ahead is None
+    assert (
+        beside_status := loop.step(ranges=RangeReading(stamp=0.5, ranges_m=beside)).status
+    ).wall_left_m == 1.0
+    assert beside_status.wall_right_m is None  # the right reads open: no wall to place a plate on
+    assert stale.status.wall_left_m is None
     off = Loop(Controller(settings(diagonal_sensors=[])))
     assert off.step(ranges=RangeReading(stamp=0.0, ranges_m=corner)).status.openings_ahead is None

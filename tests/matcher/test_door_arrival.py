@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from iros.matcher.arrival import check_arrival
@@ -34,6 +36,26 @@ def test_door_offset_in_a_wider_corridor_and_no_bearing_on_the_front_camera() ->
     assert door_offset_m(front, GEOMETRY) is None
 
 
+@pytest.mark.parametrize("camera", ["left", "right"])
+@pytest.mark.parametrize("plate_ahead", [0.5, 1.2, 2.5, 3.5])
+def test_the_wall_distance_places_a_plate_by_its_bearing_whatever_its_box_height(
+    camera: str, plate_ahead: float
+) -> None:
+    """The OCR box is the text's, not the plate's, and a few pixels tall at 3 m: a box 30 %
+    too tall put the door 0.5-1 m short (measured on the simulator: 1.2 m at residential 510,
+    the robot stopped 2.3 m before the door). With the side wall's distance from the side
+    sensor, the bearing alone places it."""
+    true_door = plate_ahead + (-0.75 if camera == "left" else 0.75)
+    read = plate(camera, plate_ahead, wall_m=1.2)
+    x0, y0, x1, y1 = read.box
+    tall = read.model_copy(update={"box": (x0, y0, x1, y0 + 1.3 * (y1 - y0))})
+    assert door_offset_m(tall, GEOMETRY, wall_m=1.2) == pytest.approx(true_door, abs=0.02)
+    if plate_ahead > 2.0:
+        assert abs(door_offset_m(tall, GEOMETRY) - true_door) > 0.3  # by its size alone
+    ok, _ = at_door(tall, GEOMETRY, moving=False, wall_m=1.2)
+    assert ok is (abs(true_door) <= GEOMETRY.tolerance_m)
+
+
 def test_arrives_beside_the_door_not_where_the_plate_is_read() -> None:
     # Approaching a door on the left: the plate is read 3 m ahead (the old rule arrived here,
     # 2.3 m short), then 2.3 m (door 1.55 m ahead), 1.9 m (door 1.15 m ahead: the robot stops
@@ -60,6 +82,13 @@ def test_check_arrival_with_door_geometry() -> None:
     assert check.arrived and "its door +0.6" in check.reason
     other = scene([plate("right", -0.1, text="305 ->")])
     assert not check_arrival(other, "306", threshold=0.8, door=GEOMETRY).arrived
+    # read 30 % too tall, the plate 2.2 m ahead on the left looks nearer: its door at +1.2 m
+    # would be taken for arrival (with the lead); the wall's distance says +1.45 m: not yet
+    x0, y0, x1, y1 = plate("left", 2.2).box
+    tall = scene([plate("left", 2.2).model_copy(update={"box": (x0, y0, x1, y0 + 1.3 * (y1 - y0))})])
+    assert check_arrival(tall, "306", threshold=0.8, door=GEOMETRY).arrived
+    placed = check_arrival(tall, "306", threshold=0.8, door=GEOMETRY, walls={"left": 1.0})
+    assert not placed.arrived and re.search(r"at \+1\.[45] m along the corridor", placed.reason)
 
 
 @pytest.mark.parametrize(("door_ahead", "lead_share", "arrives"), [

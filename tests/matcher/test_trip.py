@@ -285,6 +285,12 @@ def test_system_two_is_told_when_the_executor_is_blocked_ahead(minilm: CachedEmb
     (ranged,) = thinks(trip.on_scene(t_junction(seq=3)))
     assert grammar.range_from_notes(ranged.request.scene.notes) == 3.4
     assert not grammar.blocked_from_notes(ranged.request.scene.notes)
+    assert grammar.walls_from_notes(ranged.request.scene.notes) == {}
+    # the side walls' distances go too: the rule reasoner places a door plate by them
+    trip.on_think_reply(ranged.request.request_id, None, None, None)
+    trip.on_executor_state(ExecutorState(stamp=4.0, state="Forward", wall_left_m=1.0, wall_right_m=None))
+    (walled,) = thinks(trip.on_scene(t_junction(seq=4)))
+    assert grammar.walls_from_notes(walled.request.scene.notes) == {"left": 1.0}
 
 
 def test_speedometer_from_odometry() -> None:

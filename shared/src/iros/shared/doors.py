@@ -45,22 +45,35 @@ def door_geometry(settings: object) -> DoorGeometry | None:
     )
 
 
-def door_offset_m(text: OcrText, geometry: DoorGeometry) -> float | None:
+MIN_WALL_BEARING_DEG = 8.0  # a plate this close to straight ahead (or behind) is placed by its size
+
+
+def door_offset_m(text: OcrText, geometry: DoorGeometry, wall_m: float | None = None) -> float | None:
     """Where the door of the plate ``text`` is, in metres along the robot's heading (+ ahead),
-    from the plate's box on a side camera: its height gives the depth (a plate of known size),
-    its x the bearing. The plate hangs on the ``plate_side`` of its door as one faces the
-    door: on the left wall (facing left) its right is ahead, so the door is behind the plate;
-    on the right wall the other way round. None for the front camera (no bearing to a side wall)."""
+    from the plate's box on a side camera. With ``wall_m``, the distance from the cameras to
+    that side's wall (the side ultrasonic sensor), the plate's bearing alone places it: wall /
+    tan(bearing), a few cm off where the plate's size (the OCR box, a few pixels tall at 3 m)
+    was up to 1 m off; without it, its height gives the depth (a plate of known size) and its x
+    the bearing. The plate hangs on the ``plate_side`` of its door as one faces the door: on
+    the left wall (facing left) its right is ahead, so the door is behind the plate; on the
+    right wall the other way round. None for the front camera (no bearing to a side wall)."""
     if text.camera not in ("left", "right"):
         return None
     x0, y0, x1, y1 = text.box
-    height = max(y1 - y0, 1e-3)
     tan_h = math.tan(math.radians(geometry.hfov_deg) / 2.0)
-    tan_v = tan_h / geometry.aspect
-    depth = geometry.plate_height_m / (height * 2.0 * tan_v)  # along the camera's optical axis
-    across = ((x0 + x1) / 2.0 - 0.5) * 2.0 * tan_h * depth  # to the image's right
-    yaw = math.radians(geometry.side_yaw_deg if text.camera == "left" else -geometry.side_yaw_deg)
-    plate_s = depth * math.cos(yaw) + across * math.sin(yaw)
+    to_right = math.atan(((x0 + x1) / 2.0 - 0.5) * 2.0 * tan_h)  # from the optical axis
+    # from the heading, towards the camera's side: the left camera's image right is forward
+    bearing = math.radians(geometry.side_yaw_deg) + (-to_right if text.camera == "left" else to_right)
+    plate_s: float
+    if wall_m is not None and math.radians(MIN_WALL_BEARING_DEG) < bearing < math.radians(
+        180.0 - MIN_WALL_BEARING_DEG
+    ):
+        plate_s = wall_m / math.tan(bearing)
+    else:
+        height = max(y1 - y0, 1e-3)
+        tan_v = tan_h / geometry.aspect
+        depth = geometry.plate_height_m / (height * 2.0 * tan_v)  # along the camera's optical axis
+        plate_s = depth * math.cos(bearing) / math.cos(to_right)
     if geometry.plate_side == "none":
         return plate_s
     behind = (text.camera == "left") == (geometry.plate_side == "right")
@@ -68,15 +81,19 @@ def door_offset_m(text: OcrText, geometry: DoorGeometry) -> float | None:
 
 
 def at_door(
-    text: OcrText, geometry: DoorGeometry, moving: bool = True, lead_share: float = 1.0
+    text: OcrText,
+    geometry: DoorGeometry,
+    moving: bool = True,
+    lead_share: float = 1.0,
+    wall_m: float | None = None,
 ) -> tuple[bool, float | None]:
     """Whether the door of plate ``text`` is beside the robot (within tolerance plus, while the
     robot ``moving``, the lead System One's latency will drive), and its offset. System Two
     answers a stopped robot (the matcher holds it through a turnover): no lead, or it would
     stop up to the lead short of the door. ``lead_share`` (0..1): the share of the lead ahead
     the robot will really drive (its speed over cruise speed: just after a turn it is slow,
-    and a full lead would stop it up to the lead short)."""
-    offset = door_offset_m(text, geometry)
+    and a full lead would stop it up to the lead short). ``wall_m``: as door_offset_m."""
+    offset = door_offset_m(text, geometry, wall_m)
     if offset is None:
         return False, None
     # The lead counts behind too, whole: a door just passed between two key frames (the side

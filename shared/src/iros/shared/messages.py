@@ -521,6 +521,16 @@ class ExecutorState(Message):
         "be (executor.diagonal_sensors): an opening ahead there, or beside; None without fresh "
         "diagonal and side ranges. A wall ahead with neither side open is a dead end",
     )
+    wall_left_m: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=100.0,
+        description="the left wall's distance from the cameras (the left side sensor's fresh range "
+        "plus executor.range_sensor_offset_m); None while that side reads open or no range is fresh",
+    )
+    wall_right_m: float | None = Field(
+        default=None, ge=0.0, le=100.0, description="the right wall's, as wall_left_m"
+    )
 
 
 class OperatorReset(Message):

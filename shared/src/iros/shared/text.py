@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import re
 import unicodedata
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -366,6 +366,32 @@ def range_from_notes(notes: Sequence[str]) -> float | None:
             except (IndexError, ValueError):
                 return None
     return None
+
+
+# The executor's side ranges, told to System Two: with the wall's distance a door plate's
+# bearing places its door along the corridor (iros.shared.doors), which its size does not.
+WALLS_NOTE = "Walls: side walls measured from the cameras (ultrasonic):"
+
+
+def walls_note(walls: Mapping[str, float]) -> str:
+    sides = ", ".join(f"{side} {walls[side]:.2f} m" for side in ("left", "right") if side in walls)
+    return f"{WALLS_NOTE} {sides}"
+
+
+def walls_from_notes(notes: Sequence[str]) -> dict[str, float]:
+    """The side walls' distances of the walls note by side, {} when there is none."""
+    for note in notes:
+        if note.startswith(WALLS_NOTE):
+            out: dict[str, float] = {}
+            for part in note[len(WALLS_NOTE) :].split(","):
+                words = part.split()
+                if len(words) == 3 and words[0] in ("left", "right") and words[2] == "m":
+                    try:
+                        out[words[0]] = float(words[1])
+                    except ValueError:
+                        continue
+            return out
+    return {}
 
 
 def ways_from_notes(notes: Sequence[str]) -> list[str]:

@@ -506,7 +506,13 @@ class Controller:
                 if self._fresh_ranges(state.safety, now)
                 else None
             ),
+            **self._walls(state.safety, now),
         )
+
+    def _walls(self, sstate: safety.SafetyState, now: float) -> dict[str, float | None]:
+        ranges = dict(sstate.side_ranges) if self._fresh_ranges(sstate, now) else {}
+        walls = safety.side_walls(ranges, self.settings)
+        return {"wall_left_m": walls.get("left"), "wall_right_m": walls.get("right")}
 
     def _range_ahead(self, sstate: safety.SafetyState, now: float) -> float | None:
         name = self.settings.ahead_sensor

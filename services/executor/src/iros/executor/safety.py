@@ -90,6 +90,19 @@ def lateral_offset(ranges: dict[str, float], settings: ExecutorSettings) -> floa
     return (left - right) / 2.0
 
 
+def side_walls(ranges: Mapping[str, float], settings: ExecutorSettings) -> dict[str, float]:
+    """The side walls' distances from the cameras by side ("left", "right"): the side sensor's
+    range plus range_sensor_offset_m, for a side that reads a wall (not an opening)."""
+    if not settings.centring_sensors:
+        return {}
+    out: dict[str, float] = {}
+    for side, name in zip(("left", "right"), settings.centring_sensors, strict=True):
+        value = ranges.get(name)
+        if value is not None and value <= settings.centring_max_range_m:
+            out[side] = min(100.0, value + settings.range_sensor_offset_m)
+    return out
+
+
 def openings_ahead(
     ranges: Mapping[str, float], settings: ExecutorSettings
 ) -> list[Literal["left", "right"]] | None:

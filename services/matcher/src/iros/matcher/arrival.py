@@ -10,7 +10,7 @@ configured cameras (``matcher.arrival_cameras``), which the decision's reason sa
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from iros.shared import text as text_grammar
@@ -43,8 +43,11 @@ def check_arrival(
     offline_region: Region | None = "immediate",
     door: DoorGeometry | None = None,
     lead_share: float = 1.0,
+    walls: Mapping[str, float] | None = None,
 ) -> ArrivalCheck:
-    """Arrival needs the destination text read by OCR, and the view similarity when there is one."""
+    """Arrival needs the destination text read by OCR, and the view similarity when there is one.
+    ``walls``: the side walls' distances from the cameras by side (executor/state), which
+    place a plate by its bearing (iros.shared.doors.door_offset_m)."""
     similarity = scene.goal_similarity
     if not destination_text:
         return ArrivalCheck(False, "no destination text to look for", None, similarity)
@@ -73,7 +76,8 @@ def check_arrival(
             similarity,
         )
     if door is not None:
-        offsets = [(t, at_door(t, door, lead_share=lead_share)) for t in seen]
+        walls = walls or {}
+        offsets = [(t, at_door(t, door, lead_share=lead_share, wall_m=walls.get(t.camera))) for t in seen]
         beside = [(t, off) for t, (ok, off) in offsets if ok]
         if not beside:
             known = [f"{off:+.1f} m" for _, (_, off) in offsets if off is not None]

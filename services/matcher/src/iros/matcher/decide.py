@@ -6,6 +6,7 @@ The trip state machine and the offline evaluation (calibration, benchmarks) both
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -39,9 +40,11 @@ def system_one(
     *,
     threshold: float | None = None,
     speed_mps: float | None = None,
+    walls: Mapping[str, float] | None = None,
 ) -> Verdict:
     """``speed_mps``: the robot's speed now (odometry), which scales the arrival lead
-    (matcher.arrival_lead_speed_mps); None: the whole lead."""
+    (matcher.arrival_lead_speed_mps); None: the whole lead. ``walls``: the side walls'
+    distances (executor/state), which place the goal's door by its plate's bearing."""
     full = settings.arrival_lead_speed_mps
     lead_share = 1.0 if speed_mps is None or not full else speed_mps / full
     arrival = check_arrival(
@@ -52,6 +55,7 @@ def system_one(
         offline_region=settings.arrival_region,
         door=door_geometry(settings),
         lead_share=lead_share,
+        walls=walls,
     )
     if arrival.arrived:
         return Verdict(IDLE, "arrival", arrival.reason, arrival, None)

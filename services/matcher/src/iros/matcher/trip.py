@@ -218,6 +218,7 @@ class Trip:
         self.blocked_ahead = False  # the executor is in a protective stop (told to System Two)
         self.range_ahead_m: float | None = None  # the executor's ultrasonic range straight ahead
         self.openings_ahead: list[str] | None = None  # sides its diagonal sensors see open ahead
+        self.walls: dict[str, float] = {}  # side walls' distances from the cameras, by side
         self.memory = TripMemory(keep_s=settings.memory_s)
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
@@ -248,6 +249,8 @@ class Trip:
         self.blocked_ahead = state.safety == "protect"
         self.range_ahead_m = state.range_ahead_m
         self.openings_ahead = state.openings_ahead
+        walls = {"left": state.wall_left_m, "right": state.wall_right_m}
+        self.walls = {side: m for side, m in walls.items() if m is not None}
         plan = self._plan
         if plan is not None and (
             plan.leg != self.memory.leg
@@ -374,6 +377,7 @@ class Trip:
             self.embedder,
             self.settings,
             speed_mps=self.speedometer.speed_mps,
+            walls=self.walls,
         )
         if verdict.source == "arrival":
             self.phase = Phase.ARRIVED
@@ -632,8 +636,8 @@ class Trip:
         return [PublishDecision(decision)]
 
     def _safety_notes(self, scene: SceneDescription) -> SceneDescription:
-        """The executor's protective stop or its range straight ahead, and a planned turn that
-        ended, as notes for System Two."""
+        """The executor's protective stop or its range straight ahead, the side walls' distances
+        (to place a door plate), and a planned turn that ended, as notes for System Two."""
         notes = list(scene.notes)
         if self._plan_ended:
             notes.append(grammar.PLAN_ENDED_NOTE)
@@ -642,6 +646,8 @@ class Trip:
             notes.append(grammar.BLOCKED_NOTE)
         elif self.range_ahead_m is not None:
             notes.append(grammar.range_note(self.range_ahead_m))
+        if self.walls:
+            notes.append(grammar.walls_note(self.walls))
         if len(notes) == len(scene.notes):
             return scene
         return scene.model_copy(update={"notes": [n[:512] for n in notes][-32:]})

@@ -16,7 +16,7 @@ already taken from a junction).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from iros.shared import signs
@@ -166,14 +166,19 @@ def is_close_plate(text: OcrText) -> bool:
 
 
 def goal_door(
-    plates: Sequence[OcrText], room: Room, door: DoorGeometry | None, open_dirs: Sequence[Direction]
+    plates: Sequence[OcrText],
+    room: Room,
+    door: DoorGeometry | None,
+    open_dirs: Sequence[Direction],
+    walls: Mapping[str, float] | None = None,
 ) -> RuleDecision | None:
     """Idle at the goal's door; None when no plate of the goal is close.
 
     With the door geometry a close plate is placed: its door beside the robot is arrival, a
     door still ahead (the plate hangs on the near side of it, or the front camera reads it) is
     driven up to, a door passed is turned back to. A plate read large is up to ~2.5 m from its
-    door, so stopping at the plate alone leaves the robot short of it."""
+    door, so stopping at the plate alone leaves the robot short of it. ``walls`` (the matcher's
+    walls note) place a plate by its bearing, as System One's arrival check does."""
     close = [t for t in plates if is_close_plate(t)]
     if not close:
         return None
@@ -181,7 +186,8 @@ def goal_door(
         t = close[0]
         why = f"door plate '{t.text}' of room {room} close on the {t.camera} camera"
         return RuleDecision(Action(kind=ActionKind.IDLE), why)
-    placed = [(t, *at_door(t, door, moving=False)) for t in close]  # held through the turnover
+    walls = walls or {}
+    placed = [(t, *at_door(t, door, moving=False, wall_m=walls.get(t.camera))) for t in close]  # held
     beside = [(t, off) for t, ok, off in placed if ok]
     if beside:
         t, off = beside[0]
@@ -272,7 +278,7 @@ def decide(
 
     if room is not None:
         plates = [t for t in scene.texts if is_door_plate(t, room)]
-        at_goal = goal_door(plates, room, door, open_dirs)
+        at_goal = goal_door(plates, room, door, open_dirs, text_grammar.walls_from_notes(scene.notes))
         if at_goal is not None:
             return at_goal
         votes = dict.fromkeys(DIRECTIONS, 0.0)

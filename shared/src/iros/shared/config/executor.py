@@ -148,6 +148,14 @@ class ExecutorSettings(Settings):
         "opening taken for a wall turns the robot back short of a corner (the corridor walked again), "
         "a wall taken for an opening only walks a dead end to matcher.dead_end_approach_m",
     )
+    range_sensor_offset_m: float = Field(
+        default=0.25,
+        ge=0.0,
+        le=2.0,
+        description="how far the side sensors sit from the cameras' axis (the robot's centre): a side "
+        "wall is its range plus this from the cameras, reported on executor/state as wall_left_m / "
+        "wall_right_m (the matcher places a door plate by its bearing from there)",
+    )
     centring_lookahead_m: float = Field(
         default=3.0, gt=0.0, le=50.0, description="Forward aims at the corridor centre this far ahead"
     )
