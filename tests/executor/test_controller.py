@@ -472,7 +472,10 @@ def test_the_state_reports_a_side_opening_the_diagonal_sensors_see_ahead() -> No
     walls = {"front": 3.0, "front_left": 1.75, "front_right": 1.8, "left": 0.75, "right": 0.75}
     assert loop.step(ranges=RangeReading(stamp=0.0, ranges_m=walls)).status.openings_ahead == []
     corner = {**walls, "front_left": 3.8}
-    assert loop.step(ranges=RangeReading(stamp=0.1, ranges_m=corner)).status.openings_ahead == ["left"]
+    at_corner = loop.step(ranges=RangeReading(stamp=0.1, ranges_m=corner)).status
+    assert at_corner.openings_ahead == ["left"]
+    # a plate seen ahead on the left may hang on the side arm's wall: no wall to place it on
+    assert at_corner.wall_left_m is None and at_corner.wall_right_m == 1.0
     beside = {**walls, "right": 4.0, "front_right": 2.2}
     assert loop.step(ranges=RangeReading(stamp=0.2, ranges_m=beside)).status.openings_ahead == ["right"]
     off_centre = {**walls, "left": 0.35, "front_left": 0.95, "right": 1.15, "front_right": 2.55}

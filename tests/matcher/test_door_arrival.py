@@ -56,6 +56,16 @@ def test_the_wall_distance_places_a_plate_by_its_bearing_whatever_its_box_height
     assert ok is (abs(true_door) <= GEOMETRY.tolerance_m)
 
 
+def test_a_plate_on_another_wall_is_not_placed_on_the_side_wall() -> None:
+    """At a crossing the left camera sees a side arm's plate through its mouth, 1.85 m to the
+    left while the corridor's left wall is 1 m away: on that wall its bearing would put it 1.1 m
+    nearer (signless crossing: arrival 4.1 m from the door). The size's depth disagrees, so
+    the size places it."""
+    arm = plate("left", 2.5, wall_m=1.85)
+    assert door_offset_m(arm, GEOMETRY, wall_m=1.0) == pytest.approx(door_offset_m(arm, GEOMETRY))
+    assert door_offset_m(arm, GEOMETRY) == pytest.approx(1.75, abs=0.02)
+
+
 def test_arrives_beside_the_door_not_where_the_plate_is_read() -> None:
     # Approaching a door on the left: the plate is read 3 m ahead (the old rule arrived here,
     # 2.3 m short), then 2.3 m (door 1.55 m ahead), 1.9 m (door 1.15 m ahead: the robot stops

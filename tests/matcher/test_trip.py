@@ -317,6 +317,41 @@ def test_arrival_lead_follows_the_odometry_speed(minilm: CachedEmbedder) -> None
         assert any(d.source == "arrival" for d in found) is arrives, speed
 
 
+def test_the_goals_door_placed_once_is_arrived_at_by_odometry(minilm: CachedEmbedder) -> None:
+    """A plate on the right wall hangs behind its door (as one faces it): the side camera loses
+    it ~0.5 m before the door, and the next key frame has the door beside the robot with no
+    plate in view (signless crossing: the robot drove past its door). Placed once by the side
+    wall, the door is arrived at by the executor's odometry; a turn forgets it."""
+    door = plate("right", 0.55)  # door 1.3 m ahead, placed by the right wall (1.0 m)
+
+    def drive(trip: Trip, x: float, stamp: float) -> None:
+        pose = Pose2D(x=x, y=0.0, yaw=0.0)
+        trip.on_executor_state(
+            ExecutorState(stamp=stamp, state="Forward", pose=pose, wall_left_m=1.0, wall_right_m=1.0)
+        )
+
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    drive(trip, 0.0, 2.0)
+    (first,) = decisions(trip.on_scene(scene(3, corridor().spatial, [door])))
+    assert first.source == "system1" and first.action == FORWARD  # 1.3 m ahead: not yet
+    drive(trip, 0.6, 3.0)
+    (still,) = decisions(trip.on_scene(corridor(4)))  # the plate out of view; the door 0.7 m ahead
+    assert still.source == "system1"
+    drive(trip, 1.2, 4.0)
+    (arrived,) = decisions(trip.on_scene(corridor(5)))
+    assert arrived.source == "arrival" and arrived.action.kind is ActionKind.IDLE
+    assert "odometry" in arrived.reason and "+0.10 m" in arrived.reason
+    # the same, but a turn between: another corridor, the door is not beside the robot there
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    drive(trip, 0.0, 2.0)
+    trip.on_scene(scene(3, corridor().spatial, [door]))
+    trip.on_executor_state(ExecutorState(stamp=3.0, state="CW", pose=Pose2D(x=0.0, y=0.0, yaw=0.0)))
+    trip.on_executor_state(ExecutorState(stamp=4.0, state="Forward", pose=Pose2D(x=1.2, y=0.0, yaw=0.0)))
+    assert all(d.source != "arrival" for d in decisions(trip.on_scene(corridor(5))))
+
+
 def test_plates_passed_running_away_ask_system_two_once(minilm: CachedEmbedder) -> None:
     # dead_end_behind: walking away from 306 past 311, 312: System One would walk on to the end
     trip, request = started(minilm)

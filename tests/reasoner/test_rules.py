@@ -147,15 +147,15 @@ def test_with_the_door_geometry_the_goal_plate_means_arrival_only_beside_its_doo
 
 
 def test_the_matchers_walls_note_places_the_goals_door_as_system_one_does() -> None:
-    """The plate's box read 60 % too tall puts its door (0.85 m ahead on the left wall: plate
-    1.6 m) at 0.25 m, within the tolerance: Idle short of it. With the walls note (the
+    """The plate's box read 40 % too tall puts its door (0.85 m ahead on the left wall: plate
+    1.6 m) at 0.39 m, within the tolerance: Idle short of it. With the walls note (the
     executor's left range) the bearing places it: drive on, as the matcher's arrival check would."""
     from iros.shared import text as grammar
 
     corridor = [floor("front", "front", "distant", 0.5), floor("front", "down", "immediate", 0.6)]
     read = plate("left", 1.6)
     x0, y0, x1, y1 = read.box
-    tall = read.model_copy(update={"box": (x0, y0, x1, y0 + 1.6 * (y1 - y0))})
+    tall = read.model_copy(update={"box": (x0, y0, x1, y0 + 1.4 * (y1 - y0))})
     assert rules.is_close_plate(tall)
     door = DoorGeometry()
     by_size = rules.decide(GOAL, scene(corridor, [tall]), door=door)

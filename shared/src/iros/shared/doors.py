@@ -46,15 +46,27 @@ def door_geometry(settings: object) -> DoorGeometry | None:
 
 
 MIN_WALL_BEARING_DEG = 8.0  # a plate this close to straight ahead (or behind) is placed by its size
+# The size's depth and the wall's disagree more than this: the plate is not on the wall the side
+# sensor measures (a side arm's wall at a crossing, seen through its mouth): placed by its size.
+WALL_AGREEMENT = 1.5
 
 
-def door_offset_m(text: OcrText, geometry: DoorGeometry, wall_m: float | None = None) -> float | None:
+@dataclass(frozen=True)
+class DoorPlacement:
+    offset_m: float  # along the robot's heading, + ahead
+    by_wall: bool  # placed by the plate's bearing and the side wall (a few cm), else by its size
+
+
+def door_placement(
+    text: OcrText, geometry: DoorGeometry, wall_m: float | None = None
+) -> DoorPlacement | None:
     """Where the door of the plate ``text`` is, in metres along the robot's heading (+ ahead),
     from the plate's box on a side camera. With ``wall_m``, the distance from the cameras to
     that side's wall (the side ultrasonic sensor), the plate's bearing alone places it: wall /
     tan(bearing), a few cm off where the plate's size (the OCR box, a few pixels tall at 3 m)
-    was up to 1 m off; without it, its height gives the depth (a plate of known size) and its x
-    the bearing. The plate hangs on the ``plate_side`` of its door as one faces the door: on
+    was up to 1 m off, as long as the size's depth agrees within WALL_AGREEMENT (else the plate
+    hangs on another wall); without it, its height gives the depth (a plate of known size) and
+    its x the bearing. The plate hangs on the ``plate_side`` of its door as one faces the door: on
     the left wall (facing left) its right is ahead, so the door is behind the plate; on the
     right wall the other way round. None for the front camera (no bearing to a side wall)."""
     if text.camera not in ("left", "right"):
@@ -64,20 +76,27 @@ def door_offset_m(text: OcrText, geometry: DoorGeometry, wall_m: float | None = 
     to_right = math.atan(((x0 + x1) / 2.0 - 0.5) * 2.0 * tan_h)  # from the optical axis
     # from the heading, towards the camera's side: the left camera's image right is forward
     bearing = math.radians(geometry.side_yaw_deg) + (-to_right if text.camera == "left" else to_right)
-    plate_s: float
+    height = max(y1 - y0, 1e-3)
+    depth = geometry.plate_height_m / (height * 2.0 * tan_h / geometry.aspect)  # on the optical axis
+    plate_s = depth * math.cos(bearing) / math.cos(to_right)
+    by_wall = False
     if wall_m is not None and math.radians(MIN_WALL_BEARING_DEG) < bearing < math.radians(
         180.0 - MIN_WALL_BEARING_DEG
     ):
-        plate_s = wall_m / math.tan(bearing)
-    else:
-        height = max(y1 - y0, 1e-3)
-        tan_v = tan_h / geometry.aspect
-        depth = geometry.plate_height_m / (height * 2.0 * tan_v)  # along the camera's optical axis
-        plate_s = depth * math.cos(bearing) / math.cos(to_right)
+        on_wall = wall_m / math.sin(bearing) * math.cos(to_right)  # the depth if it hangs on that wall
+        if 1.0 / WALL_AGREEMENT <= depth / on_wall <= WALL_AGREEMENT:
+            plate_s, by_wall = wall_m / math.tan(bearing), True
     if geometry.plate_side == "none":
-        return plate_s
+        return DoorPlacement(plate_s, by_wall)
     behind = (text.camera == "left") == (geometry.plate_side == "right")
-    return plate_s - geometry.plate_door_offset_m if behind else plate_s + geometry.plate_door_offset_m
+    shift = -geometry.plate_door_offset_m if behind else geometry.plate_door_offset_m
+    return DoorPlacement(plate_s + shift, by_wall)
+
+
+def door_offset_m(text: OcrText, geometry: DoorGeometry, wall_m: float | None = None) -> float | None:
+    """door_placement's offset alone."""
+    placed = door_placement(text, geometry, wall_m)
+    return None if placed is None else placed.offset_m
 
 
 def at_door(

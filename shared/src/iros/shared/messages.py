@@ -526,7 +526,8 @@ class ExecutorState(Message):
         ge=0.0,
         le=100.0,
         description="the left wall's distance from the cameras (the left side sensor's fresh range "
-        "plus executor.range_sensor_offset_m); None while that side reads open or no range is fresh",
+        "plus executor.range_sensor_offset_m) while it goes on ahead; None while that side reads open, "
+        "beside or ahead (openings_ahead), or no range is fresh",
     )
     wall_right_m: float | None = Field(
         default=None, ge=0.0, le=100.0, description="the right wall's, as wall_left_m"

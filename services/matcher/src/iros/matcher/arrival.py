@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from iros.shared import text as text_grammar
-from iros.shared.doors import DoorGeometry, at_door
+from iros.shared.doors import DoorGeometry, at_door, door_placement
 from iros.shared.messages import CameraName, OcrText, Region, SceneDescription
 
 destination_from_goal = text_grammar.destination_from_goal  # 'go to room 306' -> '306'
@@ -32,6 +32,9 @@ class ArrivalCheck:
     reason: str
     text: OcrText | None  # the OCR reading of the destination text, if any
     similarity: float | None
+    # the goal's door placed by the plate's bearing and the side wall this scene (+ ahead), for
+    # the matcher to remember by odometry: the plate leaves the side camera before the door does
+    door_ahead_m: float | None = None
 
 
 def check_arrival(
@@ -78,6 +81,10 @@ def check_arrival(
     if door is not None:
         walls = walls or {}
         offsets = [(t, at_door(t, door, lead_share=lead_share, wall_m=walls.get(t.camera))) for t in seen]
+        placed = [
+            p for t in seen if (p := door_placement(t, door, walls.get(t.camera))) is not None and p.by_wall
+        ]
+        door_ahead = placed[0].offset_m if placed else None
         beside = [(t, off) for t, (ok, off) in offsets if ok]
         if not beside:
             known = [f"{off:+.1f} m" for _, (_, off) in offsets if off is not None]
@@ -88,7 +95,7 @@ def check_arrival(
             else:
                 detail = f"did not read {destination_text!r}"
             need = f"needs the door within {door.tolerance_m:g} m beside"
-            return ArrivalCheck(False, f"offline encoder: {detail}; {need}", None, None)
+            return ArrivalCheck(False, f"offline encoder: {detail}; {need}", None, None, door_ahead)
         best, offset = max(beside, key=lambda p: p[0].confidence)
         return ArrivalCheck(
             True,
@@ -96,6 +103,7 @@ def check_arrival(
             f"{best.camera} camera, its door {offset:+.2f} m along the corridor",
             best,
             None,
+            door_ahead,
         )
     placed = [
         t

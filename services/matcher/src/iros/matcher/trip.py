@@ -25,13 +25,14 @@ import math
 from dataclasses import dataclass, field
 
 from iros.matcher.arrival import destination_from_goal
-from iros.matcher.decide import system_one
+from iros.matcher.decide import IDLE, Verdict, system_one
 from iros.matcher.embedding import TextEmbedder
 from iros.matcher.matching import CompiledTable, MatchResult, compile_table
 from iros.matcher.memory import Junction, JunctionMemory, TripMemory
 from iros.shared import openings
 from iros.shared import text as grammar
 from iros.shared.config import MatcherSettings
+from iros.shared.doors import door_geometry
 from iros.shared.messages import (
     Action,
     ActionKind,
@@ -140,6 +141,16 @@ class _Settled:
 
 
 @dataclass(frozen=True)
+class _GoalDoor:
+    """Where the goal's door is in the executor's odometry, placed by its plate on scene ``seq``."""
+
+    x: float
+    y: float
+    leg: int
+    seq: int
+
+
+@dataclass(frozen=True)
 class _Plan:
     """System Two's Forward with a turn to follow once that side opens beside the robot
     (Decision.then): carried out at this junction's later turnovers without asking again."""
@@ -219,6 +230,7 @@ class Trip:
         self.range_ahead_m: float | None = None  # the executor's ultrasonic range straight ahead
         self.openings_ahead: list[str] | None = None  # sides its diagonal sensors see open ahead
         self.walls: dict[str, float] = {}  # side walls' distances from the cameras, by side
+        self._goal_door: _GoalDoor | None = None  # the goal's door placed by a plate, in odometry
         self.memory = TripMemory(keep_s=settings.memory_s)
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
@@ -379,6 +391,8 @@ class Trip:
             speed_mps=self.speedometer.speed_mps,
             walls=self.walls,
         )
+        if verdict.source != "arrival":
+            verdict = self._door_remembered(scene, verdict)
         if verdict.source == "arrival":
             self.phase = Phase.ARRIVED
         if verdict.action is None:
@@ -500,6 +514,35 @@ class Trip:
         if why is not None:
             self._numbers_leg = self.memory.leg
         return why
+
+    def _door_remembered(self, scene: SceneDescription, verdict: Verdict) -> Verdict:
+        """Arrival at the goal's door placed by an earlier scene (its plate's bearing and the
+        side wall, executor odometry), once the robot is beside it: a plate on the right wall
+        behind its door leaves the side camera ~0.5 m before the door is reached, and the key
+        frame after it has the door beside or just passed. The same leg only (a turn is another
+        corridor); never with a turnover in flight's answer pending (System Two decides then)."""
+        pose, door = self.pose, door_geometry(self.settings)
+        if pose is None or door is None:
+            return verdict
+        heading = (math.cos(pose.yaw), math.sin(pose.yaw))
+        placed = verdict.arrival.door_ahead_m
+        if placed is not None:
+            self._goal_door = _GoalDoor(
+                pose.x + placed * heading[0], pose.y + placed * heading[1], self.memory.leg, scene.seq
+            )
+            return verdict  # the plate in view decides: check_arrival said not yet
+        g = self._goal_door
+        if g is None or g.leg != self.memory.leg:
+            return verdict
+        along = (g.x - pose.x) * heading[0] + (g.y - pose.y) * heading[1]
+        behind = door.tolerance_m + door.lead_m
+        if not -behind <= along <= door.tolerance_m:
+            return verdict
+        why = (
+            f"arrived at the door (odometry): the goal's door, placed by its plate at scene {g.seq}, "
+            f"is {along:+.2f} m along the corridor"
+        )
+        return Verdict(IDLE, "arrival", why, verdict.arrival, verdict.match)
 
     def _up_to_the_wall(self, action: Action, reason: str) -> tuple[Action, str]:
         """System One's TurnBack (the dead-end row) is taken at the wall: with the wall ahead
