@@ -66,7 +66,7 @@ class LabelStore:
 
     def __init__(self, node: Node, keep: int = 16) -> None:
         self._node, self._keep = node, keep
-        self._lock = threading.Lock()
+        self._lock = threading.Condition()
         self._by_seq: collections.OrderedDict[int, SimLabels] = collections.OrderedDict()
         self._sub = node.session.declare_subscriber(node.keys.sim_labels, self._on_sample)
 
@@ -79,9 +79,13 @@ class LabelStore:
             self._by_seq[message.seq] = message
             while len(self._by_seq) > self._keep:
                 self._by_seq.popitem(last=False)
+            self._lock.notify_all()
 
-    def attach(self, frames: FrameSet) -> FrameSet:
+    def attach(self, frames: FrameSet, wait_s: float = 0.5) -> FrameSet:
+        """The frame set with its labels; the camera puts them first, but the two keys reach
+        two subscribers, so they may come just after the frames: wait up to ``wait_s``."""
         with self._lock:
+            self._lock.wait_for(lambda: frames.seq in self._by_seq, timeout=wait_s)
             found = self._by_seq.pop(frames.seq, None)
         return frames if found is None else found.attach(frames)
 
