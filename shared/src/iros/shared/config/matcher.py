@@ -140,9 +140,9 @@ class MatcherSettings(Settings):
         description="System Two's Forward with a turn to follow (Decision.then: a sign asked for a "
         "side that is not open yet) is carried out at that junction's next turnovers: Forward while "
         "the mouth is still ahead, the turn once that side is open beside the robot, without "
-        "stopping for another System Two latency each time. Off by default: it saves System Two "
-        "calls and time, but changes when the robot reaches a door, and the arrival's door estimate "
-        "then stopped 1.3 m short on the decoy-text floor (measured)",
+        "stopping for another System Two latency each time. Off by default: measured on the "
+        "headline eval (iros eval --presets all --seeds 0,1,2) it saved 4 of 125 System Two calls "
+        "and no time to arrive once doors were placed by the side wall",
     )
     dead_end_approach_m: float | None = Field(
         default=1.0,
