@@ -520,7 +520,9 @@ class Trip:
         side wall, executor odometry), once the robot is beside it: a plate on the right wall
         behind its door leaves the side camera ~0.5 m before the door is reached, and the key
         frame after it has the door beside or just passed. The same leg only (a turn is another
-        corridor); never with a turnover in flight's answer pending (System Two decides then)."""
+        corridor). The door is placed from the pose of the latest executor/state, which runs
+        ahead of the scene's capture by System One's latency: it is remembered that much (~0.3 m
+        at cruise speed) farther on, inside the tolerance."""
         pose, door = self.pose, door_geometry(self.settings)
         if pose is None or door is None:
             return verdict
