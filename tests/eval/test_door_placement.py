@@ -8,7 +8,7 @@ import pytest
 sim_world = pytest.importorskip("iros.camera.sim.world")
 sim_building = pytest.importorskip("iros.camera.sim.building")
 
-from iros.executor.safety import side_walls  # noqa: E402
+from iros.executor.safety import openings_ahead, side_walls  # noqa: E402
 from iros.perception.pipeline import Perception  # noqa: E402
 from iros.shared.config import load_config  # noqa: E402
 from iros.shared.config.executor import ExecutorSettings  # noqa: E402
@@ -38,7 +38,8 @@ def test_the_side_wall_places_the_goals_door_where_the_plates_size_did_not(cores
             cores.perception.clock, names=cores.perception.names,
         )  # fmt: skip
         world.teleport(sim_world.Pose(x, 10.8, 0.0))
-        walls = side_walls(world.ranges(float(k)).ranges_m, ExecutorSettings())
+        ranges = world.ranges(float(k)).ranges_m
+        walls = side_walls(ranges, ExecutorSettings(), openings_ahead(ranges, ExecutorSettings()) or [])
         frames = sim_world.frame_set_from_views(world.render(None), k, float(k), config.camera.jpeg_quality)
         plates = [
             t for t in perception.process(frames, "510").scene.texts if t.text == "510" and t.camera == "left"

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from iros.executor import safety
 from iros.executor.actions import MAX_STEER_RAD, RECOVER, apply_disabled, default_registry, gains
@@ -500,26 +501,24 @@ class Controller:
             progress=max(0.0, min(1.0, fsm.progress)),
             estop=state.safety.estop,
             reason=(state.reason or fsm.note or fsm.state.lower())[:512],
-            range_ahead_m=self._range_ahead(state.safety, now),
-            openings_ahead=(
-                safety.openings_ahead(dict(state.safety.side_ranges), self.settings)
-                if self._fresh_ranges(state.safety, now)
-                else None
-            ),
-            **self._walls(state.safety, now),
+            **self._ranges_report(state.safety, now),
         )
 
-    def _walls(self, sstate: safety.SafetyState, now: float) -> dict[str, float | None]:
-        ranges = dict(sstate.side_ranges) if self._fresh_ranges(sstate, now) else {}
-        walls = safety.side_walls(ranges, self.settings)
-        return {"wall_left_m": walls.get("left"), "wall_right_m": walls.get("right")}
-
-    def _range_ahead(self, sstate: safety.SafetyState, now: float) -> float | None:
-        name = self.settings.ahead_sensor
-        if name is None or not self._fresh_ranges(sstate, now):
-            return None
-        value = dict(sstate.side_ranges).get(name)
-        return None if value is None else max(0.0, min(100.0, value))
+    def _ranges_report(self, sstate: safety.SafetyState, now: float) -> dict[str, Any]:
+        """What executor/state tells of the fresh ranges (none when they are stale): the range
+        straight ahead, the side openings ahead, the side walls."""
+        if not self._fresh_ranges(sstate, now):
+            return {}
+        ranges = dict(sstate.side_ranges)
+        ahead = ranges.get(self.settings.ahead_sensor) if self.settings.ahead_sensor else None
+        opening = safety.openings_ahead(ranges, self.settings)
+        walls = safety.side_walls(ranges, self.settings, opening or [])
+        return {
+            "range_ahead_m": None if ahead is None else max(0.0, min(100.0, ahead)),
+            "openings_ahead": opening,
+            "wall_left_m": walls.get("left"),
+            "wall_right_m": walls.get("right"),
+        }
 
 
 def side_openings(

@@ -22,7 +22,7 @@ caller's monotonic clock.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -90,15 +90,17 @@ def lateral_offset(ranges: dict[str, float], settings: ExecutorSettings) -> floa
     return (left - right) / 2.0
 
 
-def side_walls(ranges: Mapping[str, float], settings: ExecutorSettings) -> dict[str, float]:
+def side_walls(
+    ranges: Mapping[str, float], settings: ExecutorSettings, opening: Sequence[str] = ()
+) -> dict[str, float]:
     """The side walls' distances from the cameras by side ("left", "right"): the side sensor's
     range plus range_sensor_offset_m, for a side whose wall goes on ahead (no opening beside or
     ahead, openings_ahead): a plate seen ahead on that side hangs on it, not on a side arm's wall
-    seen through a mouth (signless crossing: placed on the corridor's wall, 4.1 m off)."""
+    seen through a mouth (signless crossing: placed on the corridor's wall, 4.1 m off).
+    ``opening``: openings_ahead of the same ranges."""
     if not settings.centring_sensors:
         return {}
     out: dict[str, float] = {}
-    opening = openings_ahead(ranges, settings) or []
     for side, name in zip(("left", "right"), settings.centring_sensors, strict=True):
         value = ranges.get(name)
         if value is not None and value <= settings.centring_max_range_m and side not in opening:
