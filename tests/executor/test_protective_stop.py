@@ -334,3 +334,41 @@ def test_a_robot_facing_the_branch_corner_side_steps_and_goes_up_the_branch() ->
     assert not world.collided and not any(r.status.estop for r in trace.results)
     assert world.pose.y > 4.0 and 13.3 < world.pose.x < 14.7, world.pose  # up the branch, off its walls
     assert any("stepping aside" in r.status.reason for r in trace.results)
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("delivered_at_x", [14.4, 14.75])
+def test_a_turn_decided_inside_the_mouth_and_delivered_late_turns_on_the_branchs_centre_line(
+    delivered_at_x: float,
+) -> None:
+    # The idle demo's late CCW replayed (tiny, left branch x 13..15): the key frame at x 13.75 saw
+    # the left open and System Two said CCW(90), but perception's latency delivered it with the
+    # robot 0.6-1.0 m further on, past the branch's centre line (x 14): rotating there left the
+    # robot 0.2 m from the branch's east wall and a protective stop followed.
+    s = ExecutorSettings(required_services=[], after_turn="forward")
+    captured: dict[str, int] = {}
+
+    def late_turn(k, now, seq, world, core):
+        if "seq" not in captured and world.pose.x >= 13.75:
+            captured["seq"] = seq
+        if "seq" in captured and "sent" not in captured and world.pose.x >= delivered_at_x:
+            core.offer_decision(
+                Decision(seq=captured["seq"], stamp=now, action=Action.parse("CCW(90)"), source="system2")
+            )
+            captured["sent"] = k
+
+    world, trace = run_lockstep(
+        Pose(10.0, 0.0, 0.0),
+        "Forward",
+        40.0,
+        settings=s,
+        redecide_s=None,
+        hook=late_turn,
+        stop_when=lambda w, r: w.pose.y > 4.0,
+    )
+    assert "sent" in captured and not world.collided
+    turned = [p for p in trace.poses if abs(wrap_deg(p.yaw)) > 20.0]
+    assert turned and all(abs(p.x - 14.0) < 0.3 for p in turned[:5]), turned[:5]
+    assert not any(r.safety == "protect" for r in trace.results)
+    assert any("backing to the left opening's centre line" in r.status.reason for r in trace.results)
+    assert world.pose.y > 4.0 and abs(world.pose.x - 14.0) < 0.4, world.pose

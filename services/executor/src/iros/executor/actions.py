@@ -13,8 +13,9 @@
 
 A turn reconciles where it was decided with where the robot is (odometry): a junction it has
 already passed (the turn's side sensor read an opening since that scene and reads a wall now)
-is backed up to; with no fresh side ranges it holds; an opening that never comes fails the
-turn into Hold (a new decision) instead of a turn into the wall.
+is backed up to, and so is the branch's centre line when the turn starts past it (the
+decision came late, inside the mouth); with no fresh side ranges it holds; an opening that
+never comes fails the turn into Hold (a new decision) instead of a turn into the wall.
 """
 
 from __future__ import annotations
@@ -112,6 +113,7 @@ ENTRY_MIN_DEG = 60.0  # turns this large go into a side corridor; smaller ones a
 class TurnMemory:
     phase: Phase = "rotate"
     back_limit_m: float | None = None  # backing up to a passed junction: at most this far
+    overshoot_m: float | None = None  # started past the opening's centre line: back this far first
     yaw0: float = 0.0  # ctx.yaw when the rotation began (the entry drive may steer a little)
     drive: ForwardMemory = field(default_factory=ForwardMemory)
     track_id: int | None = None
@@ -171,7 +173,9 @@ class Turn:
             return Outcome(memory, STOP, note=f"entering: no fresh {sensor} range, holding")
         opened = ctx.side_open_m.get(sensor)
         if opened is not None and opened >= s.turn_entry_m:
-            return None
+            return self._centre_line(memory, opened, ctx, side)
+        if memory.overshoot_m is not None:
+            return None  # backed to the mouth's near edge already (not expected within the bound)
         if memory.back_limit_m is not None:
             backed = -ctx.distance
             if not can_back(ctx):
@@ -218,6 +222,29 @@ class Turn:
         where = "wall" if opened is None else f"open for {opened:.2f} m"
         note = f"entering: {sensor} side {where}, driven {ctx.distance:.1f} m"
         return Outcome(replace(memory, drive=drive.memory), drive.twist, note=note, rejects=drive.rejects)
+
+    def _centre_line(self, memory: TurnMemory, opened: float, ctx: StepContext, side: str) -> Outcome | None:
+        """Inside the opening: rotate here, unless the turn starts past the branch's centre line
+        (the decision came late: the side has read open for more than ``turn_entry_m``). Then
+        back up first, to the centre line but never behind where the turn was decided (a wide
+        opening beside the robot for a while is no reason to go back), at most
+        ``reconcile_max_backup_m``; up to ``turn_centre_tolerance_m`` past it is on it. None
+        once it is time to rotate."""
+        s = ctx.settings
+        if memory.overshoot_m is None:
+            since = ctx.since_decision_m
+            starting = ctx.distance < 0.3  # the entry drive's own stop is on the line already
+            if since is None or not starting:
+                return None
+            over = min(opened - s.turn_entry_m, since, s.reconcile_max_backup_m)
+            if over <= s.turn_centre_tolerance_m:
+                return None
+            memory = replace(memory, overshoot_m=over)
+        backed = -ctx.distance
+        if backed >= memory.overshoot_m or not can_back(ctx):
+            return None
+        note = f"backing to the {side} opening's centre line: {backed:.2f}/{memory.overshoot_m:.2f} m"
+        return Outcome(memory, Twist(-s.reverse_speed_mps, 0.0, 0.0), note=note)
 
     def _no_opening(self, memory: TurnMemory, why: str) -> Outcome:
         return Outcome(memory, STOP, Status.FAILED, 0.0, f"{why}: not turning into a wall; asking again")

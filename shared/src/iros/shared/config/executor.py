@@ -289,6 +289,14 @@ class ExecutorSettings(Settings):
         "read an opening for this far (half a corridor width: the turn is then on the branch's "
         "centre line, not at the mouth's edge); 0 turns on the spot",
     )
+    turn_centre_tolerance_m: float = Field(
+        default=0.25,
+        ge=0.0,
+        le=5.0,
+        description="a CW/CCW that starts more than this past the branch's centre line (its side "
+        "read open for over turn_entry_m: the decision came late) backs up to the line first, never "
+        "behind where the turn was decided",
+    )
     turn_approach_max_m: float = Field(
         default=3.0,
         ge=0.0,
