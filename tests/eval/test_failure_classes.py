@@ -25,21 +25,9 @@ SETTINGS = EvalSettings(system_two_s=(2.0, 2.0), table_s=(2.0, 2.0), width=640, 
 
 CASES = [
     ("late_sign_t", "205"),  # (1) the junction's sign is out of view when the branches open
+    ("signless_crossing", "122"),  # (2) no signs: the first plate of each arm
     # Known gaps (issue 16 stays open), measured with this file's settings. Strict: once fixed,
     # each turns red and loses the mark.
-    pytest.param(
-        "signless_crossing",
-        "122",  # (2) no signs: the first plate of each arm
-        marks=pytest.mark.xfail(
-            reason="measured: arrives 0.21 m from the door, but 27.7 m for a 12.6 m route (bound "
-            "27.2): at the crossing the arms' first plates are read as 112 (front camera, left "
-            "edge), 132 (right camera, left edge) and '12', counted by camera (left, right) rather "
-            "than by bearing, so the numbers do not tell and the robot explores the east arm first. "
-            "It passed by 0.2 m before the door was placed by the side wall: it then stopped 0.92 m "
-            "short of the door",
-            strict=True,
-        ),
-    ),
     pytest.param(
         "dead_end_behind",
         "301",  # (3) a dead end ahead, the goal behind

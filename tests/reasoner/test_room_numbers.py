@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from iros.reasoner import rules
+from iros.shared.doors import DoorGeometry
 from iros.shared.messages import Action, ActionKind, Goal, OcrText
 from iros.shared.text import PLATES_NOTE, parse_room, plates_from_notes
 from tests.reasoner.scenes import floor, ocr, scene, t_junction, wall
@@ -53,6 +54,49 @@ def test_first_plate_of_each_arm_at_a_signless_crossing() -> None:
     # an arm not read at all may hold it: a far miss on the arms read decides nothing
     far = [plate("299", "left")]
     assert rules.number_direction(ROOM, far, [], ["left", "right"]) is None
+
+
+# signless_crossing (services/camera/examples), 0.7 m before the crossing: OCR's boxes as read.
+# 112 hangs in the north arm, seen at the front camera's left edge (+42°); 132 in the east arm
+# straight on, at the right camera's left edge (-20°); 121 (south arm) faces away, unread.
+CROSSING = [
+    ocr("112", camera="front", box=(0.0, 0.37, 0.09, 0.46)),
+    ocr("132", camera="right", box=(0.05, 0.40, 0.10, 0.46)),
+]
+
+
+def test_a_plates_arm_is_the_way_it_is_seen_not_its_camera() -> None:
+    door = DoorGeometry()
+    assert [rules.plate_direction(t, door) for t in CROSSING] == ["left", "forward"]
+    assert [rules.plate_direction(t, None) for t in CROSSING] == ["forward", "right"]  # by camera
+    assert rules.plate_direction(ocr("101", camera="left", box=EYE), door) == "left"  # beside: +63°
+    assert rules.plate_direction(ocr("102", camera="right", box=EYE), door) == "right"
+    goal = parse_room("122")
+    arms = rules.plates_by_direction(CROSSING, goal, door=door)
+    assert {d: [str(r) for r in rs] for d, rs in arms.items()} == {"left": ["112"], "forward": ["132"]}
+
+
+def test_arms_read_either_side_of_the_goal_leave_the_arm_unread() -> None:
+    goal, door, three = parse_room("122"), DoorGeometry(), ["forward", "left", "right"]
+    found = rules.number_direction(goal, CROSSING, [], three, door)
+    assert found is not None and found[0] == "right" and "either side" in found[1], found
+    # both arms far below the goal: nothing says which way
+    low = [
+        ocr("101", camera="front", box=(0.0, 0.37, 0.09, 0.46)),
+        ocr("100", camera="right", box=(0.05, 0.40, 0.10, 0.46)),
+    ]
+    assert rules.number_direction(goal, low, [], three, door) is None
+    # two arms unread: either could hold it
+    assert rules.number_direction(goal, CROSSING, [], [*three, "back"], door) is None
+    # without the camera geometry the arms are by camera, and nothing is inferred by elimination
+    assert rules.number_direction(goal, CROSSING, [], three) is None
+    # the crossing as the rule reasoner sees it: turn right
+    crossing = t_junction(None).model_copy(update={"texts": CROSSING})
+    crossing = crossing.model_copy(
+        update={"spatial": [*crossing.spatial, floor("front", "front", "distant", 0.5)]}
+    )
+    decided = rules.decide(Goal(id="g", text="go to room 122"), crossing, door=door)
+    assert decided.action == RIGHT, decided
 
 
 def test_decide_uses_numbers_when_no_sign_lists_the_goal() -> None:

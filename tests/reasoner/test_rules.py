@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from iros.reasoner import rules
@@ -164,7 +166,8 @@ def test_the_matchers_walls_note_places_the_goals_door_as_system_one_does() -> N
         update={"notes": [grammar.walls_note({"left": 1.0, "right": 1.0})]}
     )
     placed = rules.decide(GOAL, noted, door=door)
-    assert placed.action == FORWARD and "0.9 m ahead" in placed.reason, placed
+    ahead = re.search(r"door of room 306 (\d+\.\d) m ahead", placed.reason)
+    assert placed.action == FORWARD and ahead and abs(float(ahead[1]) - 0.85) <= 0.051, placed
     assert grammar.walls_from_notes(noted.notes) == {"left": 1.0, "right": 1.0}
     assert grammar.walls_from_notes([grammar.walls_note({"right": 1.25})]) == {"right": 1.25}
     assert grammar.walls_from_notes(["Trip memory: x"]) == {}

@@ -71,11 +71,11 @@ def door_placement(
     right wall the other way round. None for the front camera (no bearing to a side wall)."""
     if text.camera not in ("left", "right"):
         return None
-    x0, y0, x1, y1 = text.box
+    _, y0, _, y1 = text.box
     tan_h = math.tan(math.radians(geometry.hfov_deg) / 2.0)
-    to_right = math.atan(((x0 + x1) / 2.0 - 0.5) * 2.0 * tan_h)  # from the optical axis
+    to_right = _to_right(text, geometry)
     # from the heading, towards the camera's side: the left camera's image right is forward
-    bearing = math.radians(geometry.side_yaw_deg) + (-to_right if text.camera == "left" else to_right)
+    bearing = abs(math.radians(bearing_deg(text, geometry)))
     height = max(y1 - y0, 1e-3)
     depth = geometry.plate_height_m / (height * 2.0 * tan_h / geometry.aspect)  # on the optical axis
     plate_s = depth * math.cos(bearing) / math.cos(to_right)
@@ -91,6 +91,20 @@ def door_placement(
     behind = (text.camera == "left") == (geometry.plate_side == "right")
     shift = -geometry.plate_door_offset_m if behind else geometry.plate_door_offset_m
     return DoorPlacement(plate_s + shift, by_wall)
+
+
+def _to_right(text: OcrText, geometry: DoorGeometry) -> float:
+    """The box centre's angle right of its camera's optical axis, radians (pinhole)."""
+    x0, _, x1, _ = text.box
+    return math.atan(((x0 + x1) / 2.0 - 0.5) * 2.0 * math.tan(math.radians(geometry.hfov_deg) / 2.0))
+
+
+def bearing_deg(text: OcrText, geometry: DoorGeometry) -> float:
+    """Where a text is seen from the robot's heading, degrees, + to the left: the camera's mount
+    yaw (front 0, left +side_yaw_deg, right -side_yaw_deg) less the box's angle right of that
+    camera's axis. Every camera shares the one field of view (camera.hfov_deg)."""
+    mount = {"left": geometry.side_yaw_deg, "right": -geometry.side_yaw_deg}.get(text.camera, 0.0)
+    return mount - math.degrees(_to_right(text, geometry))
 
 
 def door_offset_m(text: OcrText, geometry: DoorGeometry, wall_m: float | None = None) -> float | None:

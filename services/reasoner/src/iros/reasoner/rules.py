@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from iros.shared import signs
 from iros.shared import text as text_grammar
-from iros.shared.doors import DoorGeometry, at_door
+from iros.shared.doors import DoorGeometry, at_door, bearing_deg
 from iros.shared.messages import (
     Action,
     ActionKind,
@@ -106,10 +106,27 @@ def is_door_plate(text: OcrText, room: Room) -> bool:
 _TOWARD: dict[str, Direction] = {"front": "forward", "left": "left", "right": "right"}
 
 
+# A plate seen within this of the heading hangs in the arm straight on. At a crossing 2 m wide
+# a forward arm's first plates (2.6 m in) are within 16° from its mouth on, a side arm's beyond
+# 23° from 5 m before it: the side camera's inner edge (15°) and the front camera's outer ones
+# (45°) see into the other arms, so the camera alone misplaces them.
+ARM_BEARING_DEG = 20.0
+
+
+def plate_direction(text: OcrText, door: DoorGeometry | None) -> Direction:
+    """The way a plate's arm goes: by its bearing with the camera geometry, else its camera."""
+    if door is None:
+        return _TOWARD[text.camera]
+    bearing = bearing_deg(text, door)
+    if abs(bearing) <= ARM_BEARING_DEG:
+        return "forward"
+    return "left" if bearing > 0.0 else "right"
+
+
 def plates_by_direction(
-    texts: Sequence[OcrText], room: Room, passed: Sequence[Room] = ()
+    texts: Sequence[OcrText], room: Room, passed: Sequence[Room] = (), door: DoorGeometry | None = None
 ) -> dict[Direction, list[Room]]:
-    """Door plates in view, by the way the camera that read them looks: at eye height, not the
+    """Door plates in view, by the way they are seen (plate_direction): at eye height, not the
     goal's, not one already passed, and only numbers that could be the goal's neighbours
     (iros.shared.signs)."""
     out: dict[Direction, list[Room]] = {}
@@ -120,19 +137,25 @@ def plates_by_direction(
         for r in reading.rooms:
             if r.same_room(room) or not signs.comparable(r, room) or any(r.same_room(p) for p in passed):
                 continue
-            out.setdefault(_TOWARD[t.camera], []).append(r)
+            out.setdefault(plate_direction(t, door), []).append(r)
     return out
 
 
 def number_direction(
-    room: Room, texts: Sequence[OcrText], passed: Sequence[Room], open_dirs: Sequence[Direction]
+    room: Room,
+    texts: Sequence[OcrText],
+    passed: Sequence[Room],
+    open_dirs: Sequence[Direction],
+    door: DoorGeometry | None = None,
 ) -> tuple[Direction, str] | None:
     """Which way the goal's number lies when no sign lists it, from door numbers alone.
 
     Door numbers run in order along a corridor: if the plates passed on this corridor (oldest
     first) climb toward the goal, it is ahead; if they run away from it, it is behind. At a
-    junction, the first plate of each open arm says which arm's numbers are nearest the goal.
-    Returns None when the numbers do not tell (no plates, or a tie)."""
+    junction, the first plate of each open arm says which arm's numbers are nearest the goal
+    (arms by bearing with the camera geometry ``door``); arms read below and above the goal
+    leave the one open arm not read. Returns None when the numbers do not tell (no plates, or a
+    tie)."""
     target = room.number
     numbers = [r.number for r in passed if not r.same_room(room) and signs.comparable(r, room)]
     rising = signs.number_trend(numbers)
@@ -145,7 +168,7 @@ def number_direction(
             return "forward", f"{trend}, toward {room}: it is ahead"
         if behind:
             return "back", signs.goal_behind(passed, room) or f"{trend}, away from {room}: it is behind"
-    arms = plates_by_direction(texts, room, passed)
+    arms = plates_by_direction(texts, room, passed, door)
     gaps = {d: min(abs(r.number - target) for r in rs) for d, rs in arms.items() if d in open_dirs}
     if len(open_dirs) >= 2 and gaps:
         best = min(gaps, key=lambda d: gaps[d])
@@ -153,9 +176,18 @@ def number_direction(
         unseen = [d for d in open_dirs if d not in gaps]
         # the nearest numbers, clearly nearer than every other arm's (an arm with no plate read
         # may hold the goal too: only a near miss decides against it)
+        seen = ", ".join(f"{d}: {min(arms[d], key=lambda r: abs(r.number - target))}" for d in gaps)
         if (not others or gaps[best] < min(others)) and (not unseen or gaps[best] <= NEAR_NUMBERS):
-            seen = ", ".join(f"{d}: {min(arms[d], key=lambda r: abs(r.number - target))}" for d in gaps)
             return best, f"no sign lists {room}; nearest door numbers by arm ({seen}) point {best}"
+        # No arm nearest, but the arms read run below the goal and above it (north 11x, east 13x
+        # for 122): the goal's numbers are the one arm not read yet. Only with the plates' arms
+        # by bearing: by camera, the side cameras' inner edges put the arm ahead to a side.
+        below = any(all(r.number < target for r in arms[d]) for d in gaps)
+        above = any(all(r.number > target for r in arms[d]) for d in gaps)
+        if door is not None and below and above and len(unseen) == 1:
+            return unseen[
+                0
+            ], f"no sign lists {room}; the arms read ({seen}) run either side of it: {unseen[0]}"
     return None
 
 
@@ -334,7 +366,7 @@ def decide(
         if plates:
             # A far plate of the goal: head toward the camera that sees it, if that way is open.
             t = plates[0]
-            toward = {"front": "forward", "left": "left", "right": "right"}[t.camera]
+            toward = _TOWARD[t.camera]
             way = toward if toward in open_dirs else "forward"
             if not (blocked and way == "forward"):
                 return RuleDecision(
@@ -342,7 +374,7 @@ def decide(
                 )
         avoid = {d for d, v in votes.items() if v < 0.0}
         open_dirs = [d for d in open_dirs if d not in avoid] or open_dirs
-        by_number = number_direction(room, scene.texts, passed, open_dirs)
+        by_number = number_direction(room, scene.texts, passed, open_dirs, door)
         if by_number is not None and by_number[0] not in again:
             way, why = by_number
             return RuleDecision(action_for(way, turn_degrees), why)
