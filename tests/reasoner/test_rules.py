@@ -90,6 +90,14 @@ def test_the_vlm_is_told_how_to_read_two_lines_that_span_the_goal() -> None:
     assert not any(cue in c for c in memory_cues([], ["304-306 <-", "306"]))  # one range: no cue
 
 
+def test_the_vlm_is_told_the_door_number_cues_the_rule_reasoner_uses() -> None:
+    cues = memory_cues([text_grammar.PLATES_NOTE + "101, 102"])
+    numbers = [c for c in cues if c.startswith("Door numbers run in order")]
+    assert len(numbers) == 1
+    assert "the arm it is seen in" in numbers[0] and "the one arm not read yet" in numbers[0]
+    assert not any(c.startswith("Door numbers") for c in memory_cues([]))
+
+
 def test_other_wing_prefix_does_not_count() -> None:
     goal = Goal(id="g", text="go to room B306")
     assert rules.decide(goal, t_junction("A301-A310 <-")).action == RIGHT  # sign is for wing A

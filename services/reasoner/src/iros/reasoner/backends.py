@@ -141,7 +141,9 @@ def memory_cues(notes: Sequence[str], texts: Sequence[str] = ()) -> list[str]:
         cues.append(
             "Door numbers run in order along a corridor (often odd on one side, even on the other): "
             "if the plates passed run toward the goal's number it is ahead; if they run away, it is "
-            "behind; at a junction, the arm whose first plate is nearest the goal's number leads to it. "
+            "behind; at a junction, the arm whose first plate is nearest the goal's number leads to it "
+            "(a plate belongs to the arm it is seen in, not to the camera that sees it), and when the "
+            "arms read run below and above the goal's number, it is down the one arm not read yet. "
             "Only numbers like the goal's count (as many digits, the same floor); a sign that lists "
             "only rooms already passed is for traffic coming the other way: ignore it."
         )
