@@ -185,9 +185,8 @@ def number_direction(
         below = any(all(r.number < target for r in arms[d]) for d in gaps)
         above = any(all(r.number > target for r in arms[d]) for d in gaps)
         if door is not None and below and above and len(unseen) == 1:
-            return unseen[
-                0
-            ], f"no sign lists {room}; the arms read ({seen}) run either side of it: {unseen[0]}"
+            way = unseen[0]
+            return way, f"no sign lists {room}; the arms read ({seen}) run either side of it: {way}"
     return None
 
 
