@@ -92,6 +92,12 @@ def test_check_arrival_with_door_geometry() -> None:
     assert check.arrived and "its door +0.6" in check.reason
     other = scene([plate("right", -0.1, text="305 ->")])
     assert not check_arrival(other, "306", threshold=0.8, door=GEOMETRY).arrived
+    # the loaded demo's false arrival 9 m short: '306.' of the junction board's '304-306' line,
+    # read large in the top of the left camera's image, is no door plate
+    sign_line = OcrText(text="306.", camera="left", box=(0.26, 0.0, 0.55, 0.18), confidence=0.87)
+    assert not check_arrival(scene([sign_line]), "306", threshold=0.8, door=GEOMETRY).arrived
+    eye = sign_line.model_copy(update={"box": (0.26, 0.3, 0.55, 0.48)})
+    assert check_arrival(scene([eye]), "306", threshold=0.8, door=GEOMETRY).arrived
     # read 30 % too tall, the plate 2.2 m ahead on the left looks nearer: its door at +1.2 m
     # would be taken for arrival (with the lead); the wall's distance says +1.45 m: not yet
     x0, y0, x1, y1 = plate("left", 2.2).box

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from iros.shared import signs
 from iros.shared import text as text_grammar
 from iros.shared.doors import DoorGeometry, at_door, door_placement
 from iros.shared.messages import CameraName, OcrText, Region, SceneDescription
@@ -79,6 +80,9 @@ def check_arrival(
             similarity,
         )
     if door is not None:
+        # a door plate hangs at eye height; a line in the top of the image is a sign's, however
+        # large and beside it looks ('306.' of '304-306' on the board beside a junction)
+        seen = [t for t in seen if signs.at_eye_height(t)]
         walls = walls or {}
         offsets = [(t, at_door(t, door, lead_share=lead_share, wall_m=walls.get(t.camera))) for t in seen]
         placed = [
