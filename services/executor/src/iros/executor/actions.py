@@ -107,6 +107,7 @@ class Forward:
 
 Phase = Literal["enter", "rotate", "capture", "align"]
 ENTRY_MIN_DEG = 60.0  # turns this large go into a side corridor; smaller ones are heading corrections
+STARTING_M = 0.3  # a turn driven less than this is still starting: reconciling with its decision is due
 
 
 @dataclass(frozen=True)
@@ -195,7 +196,8 @@ class Turn:
         passed = opened is None and seen is not None and sensor in seen
         unknown = opened is None and seen is None and behind
         # only as the turn starts: a late decision, not an opening the entry drive went by
-        if (passed or unknown) and s.reconcile_max_backup_m > 0.0 and ctx.distance < 0.3 and can_back(ctx):
+        starting = ctx.distance < STARTING_M
+        if (passed or unknown) and s.reconcile_max_backup_m > 0.0 and starting and can_back(ctx):
             assert since is not None or passed
             limit = min(s.reconcile_max_backup_m, (since or 0.0) + s.turn_entry_m)
             backing = replace(memory, back_limit_m=limit)
@@ -233,7 +235,7 @@ class Turn:
         s = ctx.settings
         if memory.overshoot_m is None:
             since = ctx.since_decision_m
-            starting = ctx.distance < 0.3  # the entry drive's own stop is on the line already
+            starting = ctx.distance < STARTING_M  # the entry drive's own stop is on the line already
             if since is None or not starting:
                 return None
             over = min(opened - s.turn_entry_m, since, s.reconcile_max_backup_m)

@@ -193,7 +193,7 @@ def number_direction(
 def is_close_plate(text: OcrText) -> bool:
     """A plate read large and at eye height: the robot is at that door."""
     _, y0, _, y1 = text.box
-    return (y1 - y0) >= PLATE_MIN_HEIGHT and (y0 + y1) / 2 >= PLATE_MIN_CENTRE_Y
+    return (y1 - y0) >= PLATE_MIN_HEIGHT and signs.at_eye_height(text)
 
 
 def goal_door(
@@ -241,7 +241,6 @@ NEAR_NUMBERS = 20  # an arm's first plate this close to the goal's number outwei
 DEAD_END_RANGE_M = 1.0  # a dead end's wall is this close on the range sensor (matcher.dead_end_approach_m)
 SIGN_TIE = 0.15  # a turn's sign vote within this share of straight on's is a tie: straight on
 PLATE_MIN_HEIGHT = 0.08  # a door plate this tall (image fraction) is within ~1.5 m
-PLATE_MIN_CENTRE_Y = signs.PLATE_MIN_CENTRE_Y
 
 
 def action_for(direction: Direction, turn_degrees: int = 90) -> Action:
