@@ -69,6 +69,7 @@ from iros.shared.messages import (
     Decision,
     FrameSet,
     Goal,
+    Pose2D,
     SceneDescription,
     ThinkRequest,
 )
@@ -353,6 +354,7 @@ def run_episode(
     collisions = 0
     was_collided = False
     front_cache: tuple[Any, Any] | None = None
+    executor_pose: Pose2D | None = None  # the executor's odometry (executor/state)
 
     def current_views(names: tuple[CameraName, ...] | None = None) -> CameraViews:
         """The views at this pose (all cameras, or ``names``): the executor's analysis needs
@@ -375,12 +377,13 @@ def run_episode(
         pose = world.pose
         assert pose is not None
         t0 = wall_clock()
-        if shown is last_nonkey_views and not perception.refresh_due(now):
+        odometry = executor_pose  # what perception hears on executor/state, never the truth
+        if shown is last_nonkey_views and not perception.refresh_due(now, odometry):
             result = Result(gate=None)  # same image, same non-key verdict: skip the work
             frames = None
         else:
             frames = frame_set_from_views(shown, seq, now, config.camera.jpeg_quality)
-            result = perception.process(frames, goal.text)
+            result = perception.process(frames, goal.text, pose=odometry)
             last_nonkey_views = shown if result.scene is None else None
         measured = wall_clock() - t0
         truth = _label(building, pose, spec.goal)
@@ -473,6 +476,7 @@ def run_episode(
                 heartbeat(now, camera_seq)
         executor.set_alive(alive)
         step = executor.step(now)
+        executor_pose = step.status.pose
         if trip is not None:
             trip.on_executor_state(step.status)  # what the matcher hears on executor/state
         if (

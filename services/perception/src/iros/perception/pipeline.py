@@ -15,6 +15,7 @@ frame is kept. The clock is injected, so the core has no clock of its own.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -41,6 +42,7 @@ from iros.shared.messages import (
     FrameSet,
     GateScore,
     OcrText,
+    Pose2D,
     SceneDescription,
     SpatialFact,
 )
@@ -93,6 +95,7 @@ class Perception:
         self.names = names if names is not None else getattr(segmenter, "names", ade20k.NAMES)
         self.key_frame: dict[CameraName, Encoding] | None = None
         self.key_stamp: float | None = None
+        self.key_pose: Pose2D | None = None  # odometry where the last key frame was taken
         self.vp_settings = VpSettings(
             min_inliers=settings.vp_min_inliers,
             inlier_deg=settings.vp_inlier_deg,
@@ -110,15 +113,28 @@ class Perception:
     def close(self) -> None:
         self._pool.shutdown(wait=True)
 
-    def refresh_due(self, stamp: float) -> bool:
-        """Whether a frame set stamped ``stamp`` is key by age alone (kfc_max_interval_s)."""
+    def refresh_due(self, stamp: float, pose: Pose2D | None = None) -> bool:
+        """Whether a frame set stamped ``stamp``, taken at odometry ``pose`` (None: unknown), is
+        key by age (kfc_max_interval_s) or by the way driven since the last key frame
+        (kfc_max_distance_m)."""
+        if self.key_stamp is None:
+            return False
         interval = self.settings.kfc_max_interval_s
-        return interval > 0 and self.key_stamp is not None and stamp - self.key_stamp >= interval
+        if interval > 0 and stamp - self.key_stamp >= interval:
+            return True
+        return self.moved_m(pose) >= self.settings.kfc_max_distance_m > 0
+
+    def moved_m(self, pose: Pose2D | None) -> float:
+        """Metres from the last key frame's odometry to ``pose``; 0 when either is unknown."""
+        if pose is None or self.key_pose is None:
+            return 0.0
+        return math.hypot(pose.x - self.key_pose.x, pose.y - self.key_pose.y)
 
     def reset(self) -> None:
         """Forget the last key frame: the next usable frame set is key (a new trip starts)."""
         self.key_frame = None
         self.key_stamp = None
+        self.key_pose = None
 
     # -- input checks
 
@@ -193,9 +209,11 @@ class Perception:
         frames: FrameSet,
         goal_text: str | None = None,
         on_gate: Callable[[GateScore], None] | None = None,
+        pose: Pose2D | None = None,
     ) -> Result:
         """``on_gate`` gets the gate as soon as KFC has decided, before the key-frame stages, so
-        the gate (perception's heartbeat) is never late by a segmentation + OCR step."""
+        the gate (perception's heartbeat) is never late by a segmentation + OCR step. ``pose`` is
+        the executor's latest odometry (None: not heard), for the refresh by distance."""
         started = self.clock()
         usable = self._usable(frames)
         if not usable.names:
@@ -220,7 +238,7 @@ class Perception:
             shift_tolerance=self.settings.kfc_shift_tolerance,
         )
         latency["kfc"] = (self.clock() - t1) * 1000.0
-        refresh = self.refresh_due(frames.stamp)
+        refresh = self.refresh_due(frames.stamp, pose)
         is_key = kfc.is_key or refresh
         gate = GateScore(
             seq=frames.seq,
@@ -238,6 +256,7 @@ class Perception:
         # Cameras missing now keep their older key encoding, so they compare next time.
         self.key_frame = {**(self.key_frame or {}), **current}
         self.key_stamp = frames.stamp
+        self.key_pose = pose
         self._full_images(usable)
         scene = self._describe_key_frame(frames, usable, encodings, goal_text, latency, started)
         masks = {n: m for n, m in zip(usable.names, usable.masks, strict=False) if m is not None}

@@ -33,9 +33,11 @@ from iros.shared.config.perception import PerceptionSettings
 from iros.shared.labelmap import encode_label_map
 from iros.shared.messages import (
     CameraName,
+    ExecutorState,
     FrameSet,
     GateScore,
     Goal,
+    Pose2D,
     SceneDescription,
     SegmentationMask,
     SimLabels,
@@ -113,6 +115,9 @@ def mask_message(
 def serve(node: Node, perception: Perception) -> None:
     frames = node.subscribe(node.keys.frames, FrameSet)  # latest wins: a slow step sees the newest
     goals = node.subscribe(node.keys.goal, Goal)
+    # The executor's odometry, for the key-frame refresh by distance (kfc_max_distance_m).
+    states = node.subscribe(node.keys.executor_state, ExecutorState, latest_wins=True)
+    pose: Pose2D | None = None
     gate_pub = node.publisher(node.keys.gate, GateScore)
     scene_pub = node.publisher(node.keys.scene, SceneDescription)
     settings = node.config.perception
@@ -144,6 +149,9 @@ def serve(node: Node, perception: Perception) -> None:
             node.counters["goals"] += 1
             node.log.info("goal %s: %r", goal.id, goal.text)
             continue
+        if event.inbox is states:
+            pose = event.message.pose
+            continue
         if event.inbox is not frames:
             continue
         node.counters["frames"] += 1
@@ -151,7 +159,7 @@ def serve(node: Node, perception: Perception) -> None:
         if labels is not None:
             frame_set = labels.attach(frame_set)
         try:
-            result = perception.process(frame_set, goal_text, on_gate=gate_pub.put)
+            result = perception.process(frame_set, goal_text, on_gate=gate_pub.put, pose=pose)
         except Exception:  # a bug on one frame set must not take the robot's eyes away
             node.counters["problem:internal_error"] += 1
             if node.counters["problem:internal_error"] == 1:

@@ -24,6 +24,14 @@ class PerceptionSettings(Settings):
         "frame that is a turnover costs a System Two latency: 10 s lets a robot that drives on after "
         "a System Two answer cover metres before it is asked again (4 s: a few tens of cm)",
     )
+    kfc_max_distance_m: float = Field(
+        default=1.5,
+        ge=0.0,
+        description="a frame set is also key when the robot's odometry (executor/state) is this far "
+        "from where the last key frame was taken: a corridor that looks the same for metres (glass, "
+        "bare walls) does not fire KFC, and a sign hung 2 m before a junction is then never described "
+        "before it is beside the robot; 0 turns it off. Standing or turning in place never fires it",
+    )
     kfc_method: Literal["patch", "pooled"] = Field(
         default="patch", description="patch-wise (the paper's) or pooled-embedding baseline"
     )
