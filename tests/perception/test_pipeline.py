@@ -14,7 +14,7 @@ from iros.perception.pipeline import Perception
 from iros.perception.segmentation import SimLabelSegmenter
 from iros.shared.config.perception import PerceptionSettings
 from iros.shared.images import camera_image, encode_jpeg
-from iros.shared.messages import CameraImage, FrameSet
+from iros.shared.messages import CameraImage, FrameSet, Pose2D
 
 from .corridor_scenes import frame_set, junction, render, straight_corridor
 
@@ -188,6 +188,34 @@ def test_a_standing_robot_is_re_described_after_the_max_interval_and_a_new_trip_
     assert flags == [True, False, False]
     perception.close()
     never.close()
+
+
+def test_a_robot_driving_down_a_corridor_that_looks_the_same_is_re_described_every_1_5_m() -> None:
+    # Glass and bare walls look alike for metres, so KFC does not fire: the odometry does
+    # (a sign 2 m before a junction must be read before it is beside the robot).
+    perception = _perception(kfc_max_interval_s=0.0)
+    view = straight_corridor()
+
+    def key(seq: int, x: float | None, yaw: float = 0.0) -> bool:
+        pose = None if x is None else Pose2D(x=x, y=0.1 * x, yaw=yaw)
+        frames = frame_set(view, 5.0, seq=seq).model_copy(update={"stamp": 100.0 + seq})
+        return perception.process(frames, pose=pose).gate.is_key
+
+    drive = [(0, 0.0), (1, 0.7), (2, 1.4), (3, 1.6), (4, 2.9), (5, 3.2), (6, None), (7, 9.0)]
+    keys = [key(seq, x) for seq, x in drive]
+    # 1.6 m (and 0.16 aside) from 0, then 1.6 from 1.6; no odometry heard: no distance
+    assert keys == [True, False, False, True, False, True, False, True]
+    assert key(8, 9.0, yaw=3.0) is False  # turning in place is no distance
+    assert key(9, 10.6) is True
+    perception.reset()
+    assert perception.moved_m(Pose2D(x=50.0, y=0.0, yaw=0.0)) == 0.0  # a new trip forgets where
+    off = _perception(kfc_max_interval_s=0.0, kfc_max_distance_m=0.0)
+    assert [
+        off.process(frame_set(view, 5.0, seq=s), pose=Pose2D(x=5.0 * s, y=0.0, yaw=0.0)).gate.is_key
+        for s in range(3)
+    ] == [True, False, False]
+    perception.close()
+    off.close()
 
 
 def test_the_gate_decodes_at_reduced_scale_but_checks_the_exact_size() -> None:

@@ -11,7 +11,16 @@ import pytest
 
 from iros.shared.codec import decode, encode
 from iros.shared.images import camera_image
-from iros.shared.messages import Diagnostics, DiagnosticsRequest, FrameSet, GateScore, Goal, SceneDescription
+from iros.shared.messages import (
+    Diagnostics,
+    DiagnosticsRequest,
+    ExecutorState,
+    FrameSet,
+    GateScore,
+    Goal,
+    Pose2D,
+    SceneDescription,
+)
 from iros.shared.testing import Router, spawn_service, stop_process
 
 from .corridor_scenes import frame_set, junction, straight_corridor
@@ -59,7 +68,14 @@ def _with_sign(frames: FrameSet, text: str) -> FrameSet:
 def test_frames_in_scene_descriptions_out(router: Router, tmp_path: Path) -> None:
     config = router.write_config(
         tmp_path / "perception.yaml",
-        {"perception": {"encoder": "patch_descriptor", "segmentation": "sim_labels", "ocr": "rapidocr"}},
+        {
+            "perception": {
+                "encoder": "patch_descriptor",
+                "segmentation": "sim_labels",
+                "ocr": "rapidocr",
+                "kfc_max_interval_s": 0.0,  # key frames by similarity and distance only
+            }
+        },
     )
     proc = spawn_service("perception", config, log_path=tmp_path / "perception.log")
     session = router.client()
@@ -106,12 +122,36 @@ def test_frames_in_scene_descriptions_out(router: Router, tmp_path: Path) -> Non
         degraded = send(corrupt)
         assert set(degraded.per_camera) == {"left", "front"}
 
+        # The robot drives on down a corridor that looks the same: a key frame once the
+        # executor's odometry is perception.kfc_max_distance_m (1.5 m) from the last one's.
+        def at(x: float) -> None:
+            state = ExecutorState(stamp=time.time(), state="Forward", pose=Pose2D(x=x, y=0.0, yaw=0.0))
+            session.put(keys.executor_state, encode(state))
+
+        at(0.0)
+        session.put(keys.goal, encode(Goal(id="g2", text="go to room 306", destination_text="306")))
+        time.sleep(0.5)  # both heard before the frames (three keys)
+        assert send(frame_set(junction(at=6.0), 5.0, seq=4)).is_key  # a new trip starts key
+        seq = 4
+        for x in (0.5, 1.0):
+            at(x)
+            time.sleep(0.5)
+            seq += 1
+            assert not send(frame_set(junction(at=6.0), 5.0, seq=seq)).is_key
+        deadline = time.monotonic() + 30.0
+        moved = False
+        while not moved and time.monotonic() < deadline:
+            at(1.6)
+            seq += 1
+            moved = send(frame_set(junction(at=6.0), 5.0, seq=seq)).is_key
+        assert moved, "1.6 m driven and no key frame"
+
         replies = list(
             session.get(keys.diag("perception"), payload=encode(DiagnosticsRequest()), timeout=5.0)
         )
         diagnostics = decode(replies[0].ok.payload.to_bytes(), Diagnostics)
         assert diagnostics.counters["problem:corrupt_jpeg"] == 1
-        assert diagnostics.counters["frames"] >= 3 and diagnostics.counters["goals"] == 1
+        assert diagnostics.counters["frames"] >= 7 and diagnostics.counters["goals"] == 2
         assert proc.poll() is None  # bad input never stops the service
         assert len({s.seq for s in scenes.items}) == diagnostics.counters["key_frames"]
     finally:

@@ -32,7 +32,10 @@ READINGS = [
     ("381-303 ->", "text", [], [], "right"),  # descending ends: a misread, neither range nor room
     # rapidocr's misreads of sign lines in `iros eval` (residential, glass): never door plates
     ("503-517-2", "sign", [], ["503-517"], None),  # the arrow '->' read as '-2'
-    ("503-5172", "sign", [], ["503-517"], None),  # ... as a digit on the high end
+    ("503-5172", "sign", [], ["503-517"], None),  # ... as a digit on the high end ('<-' too)
+    ("305-3321", "sign", [], ["305-332"], "forward"),  # '305-332 ↑': the up-arrow read as '1'
+    ("505-5071", "sign", [], ["505-507"], "forward"),
+    ("305-3321 <-", "sign", [], ["305-332"], "left"),  # a glyph read beside it says more
     ("501-502-7", "sign", [], ["501-502"], None),
     ("505-50", "text", [], [], None),  # the high end cut off at the image's edge
     ("503-51", "text", [], [], None),

@@ -6,10 +6,13 @@ says which way the numbers run. The matcher sees every key frame, System Two onl
 turnovers, so the matcher keeps what was read and hands it over with each turnover.
 
 What is remembered is keyed by the *leg* of the trip (the stretch since the last completed
-turn, from executor/state) and by time: a sign read on this corridor within ``keep_s`` is
-still about the junction ahead; one read before the last turn is about another corridor.
+turn, from executor/state), by time and by the way driven: a sign read on this corridor
+within ``keep_s``, or fewer than ``keep_m`` metres of odometry back, is still about the
+junction ahead (a robot holding at the junction for System Two answers drives nowhere, so the
+sign it read 2 m before stays); one read before the last turn is about another corridor.
 Only OCR text and the executor's own state go in, never the simulator's pose.
 
+    memory.on_odometry(metres)          # executor/state: the way driven so far (odometer)
     memory.on_scene(scene)             # every key frame
     memory.on_turn_done()              # the executor finished a CW/CCW/TurnBack
     memory.recall(scene)               # a turnover: what to add to the scene for System Two
@@ -34,6 +37,7 @@ class Sighting:
     leg: int
     kind: str  # 'sign' or 'plate' (iros.shared.text.Reading.kind)
     rooms: tuple[str, ...] = ()  # a plate's room ids, parsed once
+    driven_m: float = 0.0  # the odometer when it was read
 
 
 PASSING_CAMERAS = ("left", "right")  # a plate read beside the robot is passed; one ahead is not yet
@@ -45,10 +49,15 @@ class TripMemory:
     misread is rarely the same twice)."""
 
     keep_s: float = 30.0
+    keep_m: float = 0.0  # 0: by time alone
     max_items: int = 512  # sightings (a key frame may add ten): some tens of seconds of a corridor
     leg: int = 0
     confirm_reads: int = 2
     sightings: list[Sighting] = field(default_factory=list)
+    odometer_m: float = 0.0  # the way driven so far (executor/state odometry)
+
+    def on_odometry(self, driven_m: float) -> None:
+        self.odometer_m = driven_m
 
     def on_scene(self, scene: SceneDescription) -> None:
         # the board of another way's traffic (it sends the rooms just passed ahead) is no sign
@@ -59,14 +68,22 @@ class TripMemory:
             reading = grammar.read(t.text)
             if reading.kind == "plate" or (reading.kind == "sign" and i not in skip):
                 rooms = tuple(str(r) for r in reading.rooms)
-                self.sightings.append(Sighting(t, scene.stamp, self.leg, reading.kind, rooms))
+                self.sightings.append(
+                    Sighting(t, scene.stamp, self.leg, reading.kind, rooms, self.odometer_m)
+                )
         del self.sightings[: max(0, len(self.sightings) - self.max_items)]
 
     def on_turn_done(self) -> None:
         self.leg += 1
 
     def _this_leg(self, now: float) -> list[Sighting]:
-        return [s for s in self.sightings if s.leg == self.leg and now - self.keep_s <= s.stamp <= now]
+        return [
+            s
+            for s in self.sightings
+            if s.leg == self.leg
+            and s.stamp <= now
+            and (now - self.keep_s <= s.stamp or self.odometer_m - s.driven_m < self.keep_m)
+        ]
 
     def recalled_signs(self, scene: SceneDescription) -> list[OcrText]:
         """Signs read earlier on this leg that the scene does not show (newest reading of each)."""

@@ -231,7 +231,8 @@ class Trip:
         self.openings_ahead: list[str] | None = None  # sides its diagonal sensors see open ahead
         self.walls: dict[str, float] = {}  # side walls' distances from the cameras, by side
         self._goal_door: _GoalDoor | None = None  # the goal's door placed by a plate, in odometry
-        self.memory = TripMemory(keep_s=settings.memory_s)
+        self.odometer_m = 0.0  # the way driven: the sum of its steps between poses
+        self.memory = self._new_memory()
         self.junctions = JunctionMemory(radius_m=settings.junction_radius_m)
         self.pose: Pose2D | None = None  # the executor's odometry (executor/state)
         self.speedometer = Speedometer()  # scales the arrival lead (matcher.arrival_lead_speed_mps)
@@ -239,6 +240,11 @@ class Trip:
         self._settled: _Settled | None = None
         self._plan: _Plan | None = None
         self._plan_ended = False  # told to System Two with the next turnover
+
+    def _new_memory(self) -> TripMemory:
+        memory = TripMemory(keep_s=self.settings.memory_s, keep_m=self.settings.memory_m)
+        memory.on_odometry(self.odometer_m)
+        return memory
 
     # -- inputs
 
@@ -251,6 +257,9 @@ class Trip:
         """What the executor is doing: scenes are not decided while it runs an atomic turn."""
         turning = state.state in TURN_STATES
         if state.pose is not None:
+            if self.pose is not None:
+                self.odometer_m += math.hypot(state.pose.x - self.pose.x, state.pose.y - self.pose.y)
+                self.memory.on_odometry(self.odometer_m)
             self.pose = state.pose
             self.junctions.on_pose(state.pose)
             self.speedometer.on_pose(state.stamp, state.pose)
@@ -284,7 +293,7 @@ class Trip:
         self._last_final_seq = -1
         self._inflight = None
         self._pending = None
-        self.memory = TripMemory(keep_s=self.settings.memory_s)
+        self.memory = self._new_memory()
         self.junctions = JunctionMemory(radius_m=self.settings.junction_radius_m)
         self._numbers_leg = -1
         self._settled = None

@@ -192,6 +192,13 @@ class MatcherSettings(Settings):
         "completed turn) within this many seconds go with each turnover to System Two (a sign "
         "read before a corner decides the turn there; plates passed give the numbers' direction)",
     )
+    memory_m: float = Field(
+        default=8.0,
+        ge=0.0,
+        description="trip memory: ... and those read fewer than this many metres of odometry back, "
+        "however long ago (a robot holding at a junction for three System Two answers spent a "
+        "minute there, and the sign it read 2 m before had been forgotten); 0 = by time alone",
+    )
     junction_radius_m: float = Field(
         default=3.0,
         gt=0.5,
