@@ -53,6 +53,30 @@ def test_memory_forgets_after_a_turn_and_after_keep_s() -> None:
     assert memory.recall(scene(3, [])) == scene(3, [])  # another corridor now
 
 
+def test_a_sign_read_a_few_metres_back_is_kept_however_long_the_robot_waited() -> None:
+    # Three System Two answers at a junction (~20 s each) spend a minute without a metre driven:
+    # the sign read 2 m before it is still the one for this junction; 8 m on, it is not.
+    memory = TripMemory(keep_s=10.0, keep_m=8.0)
+    memory.on_odometry(4.0)
+    memory.on_scene(scene(1, [text("205-215 ↑")], stamp=100.0))
+    memory.on_odometry(6.0)
+    assert [t.text for t in memory.recall(scene(2, [], stamp=160.0)).texts] == ["205-215 ↑"]
+    memory.on_odometry(12.5)
+    assert not memory.recall(scene(3, [], stamp=161.0)).texts  # 8.5 m and 61 s on
+    memory.on_scene(scene(4, [text("301-310 <-")], stamp=170.0))
+    memory.on_odometry(30.0)  # 17.5 m in 5 s (a fast robot): time still keeps it
+    assert [t.text for t in memory.recall(scene(5, [], stamp=175.0)).texts] == ["301-310 <-"]
+
+
+def test_the_trips_odometer_sums_the_executors_steps(minilm: CachedEmbedder) -> None:
+    trip = Trip(MatcherSettings(memory_s=5.0, memory_m=8.0), minilm)
+    for i, (x, y) in enumerate([(0.0, 0.0), (3.0, 0.0), (3.0, 4.0), (3.0, 4.0), (0.0, 4.0)]):
+        trip.on_executor_state(ExecutorState(stamp=float(i), state="Forward", pose=Pose2D(x=x, y=y, yaw=0.0)))
+    assert trip.odometer_m == pytest.approx(10.0)  # 3 + 4 + 0 (turning in place) + 3
+    trip.on_goal(Goal(id="g", text="go to room 306"), 5.0)
+    assert trip.memory.odometer_m == pytest.approx(10.0)  # a new trip's memory starts at the odometer
+
+
 def test_the_trip_sends_remembered_signs_with_its_turnover(minilm: CachedEmbedder) -> None:
     trip = Trip(MatcherSettings(), minilm)
     trip.on_goal(Goal(id="g", text="go to room 306"), 0.0)  # no table yet: every scene is a turnover

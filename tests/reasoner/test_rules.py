@@ -61,6 +61,22 @@ def test_two_lines_listing_the_goal_the_narrower_range_wins() -> None:
     assert decision.action == RIGHT and "305-308" in decision.reason
 
 
+def test_a_line_read_on_several_key_frames_is_still_one_line() -> None:
+    # office A314: the board's '303-329 ↑' read twice (now, and remembered as '303-3291', its
+    # arrow read as a digit) must not outvote the narrower '307-326 <-' read once.
+    s = t_junction(None)
+    narrow = ocr("307-326 <-", camera="right", confidence=0.9)
+    wide = [
+        ocr("303-329 ↑", camera="right", confidence=0.9),
+        ocr("303-3291", camera="right", confidence=0.85),
+    ]
+    decision = rules.decide(
+        Goal(id="trip-1", text="go to room 314", destination_text="314"),
+        s.model_copy(update={"texts": [narrow, *wide]}),
+    )
+    assert decision.action == LEFT and "307-326" in decision.reason
+
+
 @pytest.mark.parametrize(
     ("named", "spanning", "expected"),
     [

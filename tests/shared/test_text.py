@@ -36,6 +36,8 @@ READINGS = [
     ("305-3321", "sign", [], ["305-332"], "forward"),  # '305-332 ↑': the up-arrow read as '1'
     ("505-5071", "sign", [], ["505-507"], "forward"),
     ("305-3321 <-", "sign", [], ["305-332"], "left"),  # a glyph read beside it says more
+    ("A307-A326(-", "sign", [], ["A307-A326"], "left"),  # '<-' read as '(-'
+    ("201-202-)", "sign", [], ["201-202"], "right"),  # '->' read as '-)'
     ("501-502-7", "sign", [], ["501-502"], None),
     ("505-50", "text", [], [], None),  # the high end cut off at the image's edge
     ("503-51", "text", [], [], None),

@@ -5,8 +5,9 @@ through this module, so a string means the same thing to every part: ``306 >`` i
 pointing right to all of them, ``Room 306`` a door plate, ``A301-A310 ←`` a sign listing ten
 rooms. What it handles, each seen from a real OCR engine:
 
-- arrows as glyphs (``→ ← ↑ ↓ ➔ ⇒ ⟵ ▶ 个``), as ASCII (``-> <- => > < ^``) and as words
-  (``left``, ``right``, ``ahead``, ``straight on``) next to room numbers;
+- arrows as glyphs (``→ ← ↑ ↓ ➔ ⇒ ⟵ ▶ 个``), as ASCII (``-> <- => > < ^``, and OCR's
+  ``(-`` / ``-)``), as words (``left``, ``right``, ``ahead``, ``straight on``) next to room
+  numbers, and an up-arrow read as a range's extra last digit ``1`` (``305-3321``);
 - separators OCR varies: middle dots (``76·155``), en/em dashes, tildes, ``to``;
 - lost spaces (``FLOOR1``, ``102CCB``) and letters read into digits (``3O6``, ``1l4``);
 - compound room ids (``32-076``, ``E14-102``, ``E25 125``) told from ranges (``301-310``):
@@ -39,6 +40,9 @@ ARROW_MARKS: tuple[tuple[str, Direction], ...] = (
     # Overhead signs use a down arrow for "straight on / here" (ISO 7010 practice in many countries).
     ("↓", "forward"), ("⬇", "forward"), ("⇓", "forward"), ("▼", "forward"),
     ("个", "forward"),  # rapidocr's usual reading of a drawn up-arrow
+    # rapidocr's reading of a drawn '<-' / '->' on the simulator's boards, every time its line
+    # was read in `iros eval` traces ('305-332(-', 'A307-A326(-'; '201-202-)', 'A301-A302-)')
+    ("(-", "left"), ("-)", "right"),
     ("^", "forward"), ("<", "left"), (">", "right"),
 )  # fmt: skip
 ARROW_WORDS: tuple[tuple[str, Direction], ...] = (

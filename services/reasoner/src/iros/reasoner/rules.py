@@ -16,7 +16,7 @@ already taken from a junction).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from iros.shared import signs
@@ -272,6 +272,18 @@ def faces_traveller(text: OcrText, sign_cameras: Sequence[str] = SIGN_CAMERAS) -
     return text.camera in sign_cameras and not (text.camera == "front" and text.side == "left")
 
 
+def _once_per_line(read: Iterable[tuple[float, Sign]]) -> list[tuple[float, Sign]]:
+    """Each line (its rooms and arrow) once, at its best reading's weight: a line read on three
+    key frames (now and remembered, as '305-332 ↑' and '305-3321') is one line of a board, and
+    must not outvote another line read once."""
+    best: dict[tuple[str, str, Direction], tuple[float, Sign]] = {}
+    for weight, sign in read:
+        key = (str(sign.low), str(sign.high), sign.direction)
+        if key not in best or weight > best[key][0]:
+            best[key] = (weight, sign)
+    return list(best.values())
+
+
 def decide(
     goal: Goal,
     scene: SceneDescription,
@@ -315,13 +327,13 @@ def decide(
         cited: dict[Direction, tuple[float, Sign]] = {}
         passed = text_grammar.plates_from_notes(scene.notes)
         others = signs.other_traffic(scene.texts, passed)  # boards for another way's traffic
-        read = [
+        read = _once_per_line(
             (text.confidence * (1.5 if text.camera == "front" else 1.0), sign)
             for i, text in enumerate(scene.texts)
             if (sign := parse_sign(text)) is not None
             and faces_traveller(text, sign_cameras)
             and i not in others
-        ]
+        )
         # A line that writes the goal out outweighs every line whose range merely spans it.
         named = any(sign.lists(room) and sign.names(room) for _, sign in read)
         for weight, sign in read:

@@ -195,7 +195,8 @@ class MatcherSettings(Settings):
     memory_m: float = Field(
         default=8.0,
         ge=0.0,
-        description="trip memory: ... and those read fewer than this many metres of odometry back, "
+        description="trip memory: signs and plates of the current leg read fewer than this many "
+        "metres of odometry back (executor/state) go with each turnover too, "
         "however long ago (a robot holding at a junction for three System Two answers spent a "
         "minute there, and the sign it read 2 m before had been forgotten); 0 = by time alone",
     )
