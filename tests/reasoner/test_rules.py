@@ -209,6 +209,21 @@ def forward_and_right_open() -> SceneDescription:
     )
 
 
+def test_the_goals_plate_seen_ahead_by_a_side_camera_is_driven_up_to_not_turned_to() -> None:
+    # residential 507: just turned east at a corner, the corridor left behind opens on the
+    # right; the right camera's inner edge reads 507 2.5 m along the right wall (-22°): ahead.
+    door = DoorGeometry()
+    ahead = plate("right", 2.5, text="306")
+    decision = rules.decide(GOAL, forward_and_right_open().model_copy(update={"texts": [ahead]}), door=door)
+    assert decision.action == FORWARD and "seen forward" in decision.reason, decision
+    # in the corridor opening on the right (3 m in, 0.4 m ahead: -82°) it is that way
+    branch = plate("right", 0.4, wall_m=3.0, text="306")
+    decision = rules.decide(GOAL, forward_and_right_open().model_copy(update={"texts": [branch]}), door=door)
+    assert decision.action == RIGHT, decision
+    # without the camera geometry the camera that read it decides, as before
+    assert rules.decide(GOAL, forward_and_right_open().model_copy(update={"texts": [ahead]})).action == RIGHT
+
+
 def test_a_way_already_taken_from_the_junction_is_not_taken_again() -> None:
     # Back at a junction from a dead end (the matcher's junction note): forward leads back to
     # the start, back to the dead end; the open right is the way not yet tried.

@@ -111,6 +111,9 @@ _TOWARD: dict[str, Direction] = {"front": "forward", "left": "left", "right": "r
 # 23° from 5 m before it: the side camera's inner edge (15°) and the front camera's outer ones
 # (45°) see into the other arms, so the camera alone misplaces them.
 ARM_BEARING_DEG = 20.0
+# The goal's plate seen within this of the heading is on a wall ahead (1 m aside, 1 m or more
+# along); a plate in a side corridor is seen beyond it from that corridor's mouth.
+GOAL_PLATE_AHEAD_DEG = 45.0
 
 
 def plate_direction(text: OcrText, door: DoorGeometry | None) -> Direction:
@@ -374,9 +377,14 @@ def decide(
                 action_for(pending, turn_degrees), f"the {pending} is open now, as the last sign said"
             )
         if plates:
-            # A far plate of the goal: head toward the camera that sees it, if that way is open.
+            # A far plate of the goal: head toward the camera that sees it, if that way is open;
+            # with the camera geometry, one seen within GOAL_PLATE_AHEAD_DEG of the heading
+            # hangs on a wall of the corridor ahead, whatever camera read it: drive up to it
+            # (a side camera's inner edge sees ahead, and a just-left corridor opens beside).
             t = plates[0]
             toward = _TOWARD[t.camera]
+            if door is not None and abs(bearing_deg(t, door)) <= GOAL_PLATE_AHEAD_DEG:
+                toward = "forward"
             way = toward if toward in open_dirs else "forward"
             if not (blocked and way == "forward"):
                 return RuleDecision(
