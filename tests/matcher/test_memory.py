@@ -68,6 +68,42 @@ def test_a_sign_read_a_few_metres_back_is_kept_however_long_the_robot_waited() -
     assert [t.text for t in memory.recall(scene(5, [], stamp=175.0)).texts] == ["301-310 <-"]
 
 
+def test_a_line_read_again_with_another_arrow_at_the_junction_is_another_ways_board() -> None:
+    # glass 309: the traveller's board 2 m before the T says '305-332 ↑'; at the T the right
+    # camera reads the board for the side corridor's traffic, '305-332 <-'.
+    memory = TripMemory(keep_s=30.0)
+    memory.on_scene(scene(1, [text("303-334 <-", camera="right"), text("305-332 ↑", camera="right")]))
+    at_t = scene(
+        2, [text("305-332 <-", camera="right"), text("301-302 ->", camera="right"), text("304", "left")]
+    )
+    kept = memory.consistent(at_t)
+    assert [t.text for t in kept.texts] == ["301-302 ->", "304"]
+    assert any("'305-332 <-'" in n and "'305-332 ↑'" in n and "another way" in n for n in kept.notes)
+    assert memory.consistent(scene(3, [text("303-334 <-")])).texts  # the same arrow again: kept
+    # an arrow only inferred from a digit ('305-3321') is no first reading to contradict
+    inferred = TripMemory(keep_s=30.0)
+    inferred.on_scene(scene(1, [text("305-3321", camera="right")]))
+    assert [t.text for t in inferred.consistent(scene(2, [text("305-332 <-")])).texts] == ["305-332 <-"]
+    memory.on_turn_done()  # another corridor: its boards are new
+    assert [t.text for t in memory.consistent(at_t).texts] == ["305-332 <-", "301-302 ->", "304"]
+    # both boards on one key frame: the nearer (larger) line is the one facing the robot
+    near = OcrText(text="305-332 个", camera="right", box=(0.18, 0.0, 0.52, 0.23), confidence=0.9)
+    far = OcrText(text="305-332(-", camera="right", box=(0.0, 0.17, 0.08, 0.27), confidence=0.9)
+    assert [t.text for t in TripMemory().consistent(scene(5, [far, near])).texts] == ["305-332 个"]
+
+
+def test_the_trip_leaves_another_ways_board_out_of_what_system_two_sees(minilm: CachedEmbedder) -> None:
+    trip = Trip(MatcherSettings(), minilm)
+    trip.on_goal(Goal(id="g", text="go to room 309"), 0.0)  # no table yet: every scene is a turnover
+    effects = trip.on_scene(scene(1, [text("305-332 ↑", camera="right")]))
+    first = next(e for e in effects if isinstance(e, SendThink))
+    trip.on_think_reply(first.request.request_id, None, "x", "y")
+    effects = trip.on_scene(scene(2, [text("305-332 <-", camera="right")]))
+    think = next(e for e in effects if isinstance(e, SendThink))
+    assert [t.text for t in think.request.scene.texts] == ["305-332 ↑"]  # remembered, not the other
+    assert any("another way's traffic" in n for n in think.request.scene.notes)
+
+
 def test_the_trips_odometer_sums_the_executors_steps(minilm: CachedEmbedder) -> None:
     trip = Trip(MatcherSettings(memory_s=5.0, memory_m=8.0), minilm)
     for i, (x, y) in enumerate([(0.0, 0.0), (3.0, 0.0), (3.0, 4.0), (3.0, 4.0), (0.0, 4.0)]):

@@ -209,6 +209,47 @@ def forward_and_right_open() -> SceneDescription:
     )
 
 
+def test_a_line_cut_at_the_image_edge_says_nothing_against_its_way() -> None:
+    # textureless_a 209: '05-20(-' is '205-220 <-' cut at the right camera's edge; read as rooms
+    # 5-20 it told "209 is not left" and outvoted the whole line
+    s = t_junction(None)
+    texts = [
+        ocr("205-220<-", camera="right", confidence=1.0),
+        ocr("203-228 ↑", camera="right", confidence=0.91),
+        ocr("05-20(-", camera="right", confidence=0.86),
+    ]
+    goal = Goal(id="trip-1", text="go to room 209", destination_text="209")
+    decision = rules.decide(goal, s.model_copy(update={"texts": texts}))
+    assert decision.action == LEFT and "205-220" in decision.reason, decision
+    # a whole line of the floor's numbering that leaves 209 out still counts against its way
+    other = ocr("211-220 <-", camera="right", confidence=0.86)
+    texts = [*texts[:2], other]
+    assert rules.decide(goal, s.model_copy(update={"texts": texts})).action == FORWARD
+
+
+def test_a_recalled_sign_never_joins_a_board_in_view() -> None:
+    # textureless_a 209: at the junction the right camera reads the board for another way's
+    # traffic ('201-202 ->', rooms passed); the traveller's '205-220 <-', read 15 m back with a
+    # box where that board is now, is recalled: it is no line of that board.
+    s = t_junction(None)
+    board = ocr("201-202 ->", camera="right", confidence=0.9).model_copy(
+        update={"box": (0.12, 0.11, 0.28, 0.25)}
+    )
+    recalled = ocr("205-220 <-", camera="right", confidence=0.9).model_copy(
+        update={"box": (0.12, 0.01, 0.3, 0.19)}
+    )
+    notes = [
+        text_grammar.PLATES_NOTE + "202, 201",
+        text_grammar.recalled_note(["'205-220 <-' (right camera)"], 1),
+    ]
+    goal = Goal(id="trip-1", text="go to room 209", destination_text="209")
+    decision = rules.decide(goal, s.model_copy(update={"texts": [board, recalled], "notes": notes}))
+    assert decision.action == LEFT and "205-220" in decision.reason, decision
+    # in view, the same two lines are one board for another way's traffic
+    together = s.model_copy(update={"texts": [board, recalled], "notes": notes[:1]})
+    assert "no sign for the goal" in rules.decide(goal, together).reason
+
+
 def test_the_goals_plate_seen_ahead_by_a_side_camera_is_driven_up_to_not_turned_to() -> None:
     # residential 507: just turned east at a corner, the corridor left behind opens on the
     # right; the right camera's inner edge reads 507 2.5 m along the right wall (-22°): ahead.

@@ -343,6 +343,24 @@ def _joined(a: Line, b: Line) -> Line:
 # backends read, the VLM in its prompt and the rule reasoner through plates_from_notes.
 MEMORY_NOTE = "Trip memory"
 PLATES_NOTE = f"{MEMORY_NOTE}: door plates passed on this corridor, oldest first: "
+# Signs recalled from earlier key frames are appended to the scene's texts; the note says how
+# many, so a reader can tell them from what is in view (their boxes are of other frames).
+RECALLED_NOTE = f"{MEMORY_NOTE}: signs read earlier on this corridor, out of view now"
+_RECALLED_COUNT = re.compile(re.escape(RECALLED_NOTE) + r" \(the last (\d+) texts\)")
+
+
+def recalled_note(texts: Sequence[str], count: int) -> str:
+    """The note for ``count`` recalled sign texts appended at the end of a scene's texts."""
+    return f"{RECALLED_NOTE} (the last {count} texts): " + "; ".join(texts)
+
+
+def recalled_from_notes(notes: Sequence[str]) -> int:
+    """How many of a scene's last texts the trip memory recalled (0 without its note)."""
+    for note in notes:
+        found = _RECALLED_COUNT.match(note)
+        if found:
+            return int(found[1])
+    return 0
 
 
 JUNCTION_NOTE = f"{MEMORY_NOTE}: ways already taken from this junction (relative to the heading now): "

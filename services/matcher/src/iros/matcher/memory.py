@@ -13,6 +13,7 @@ sign it read 2 m before stays); one read before the last turn is about another c
 Only OCR text and the executor's own state go in, never the simulator's pose.
 
     memory.on_odometry(metres)          # executor/state: the way driven so far (odometer)
+    scene = memory.consistent(scene)   # every key frame: lines contradicting earlier ones out
     memory.on_scene(scene)             # every key frame
     memory.on_turn_done()              # the executor finished a CW/CCW/TurnBack
     memory.recall(scene)               # a turnover: what to add to the scene for System Two
@@ -85,6 +86,57 @@ class TripMemory:
             and (now - self.keep_s <= s.stamp or self.odometer_m - s.driven_m < self.keep_m)
         ]
 
+    def first_arrows(self, scene: SceneDescription) -> dict[tuple[str, str], tuple[str, str]]:
+        """Each room range's arrow as first read on this leg, ``scene`` included, with that
+        reading's text: earlier key frames first, then within one key frame the larger text (the
+        nearer board). Only arrows OCR read as marks (glyph or ASCII) count, not one inferred
+        from a digit."""
+        seen = [(s.stamp, s.text) for s in self._this_leg(scene.stamp) if s.kind == "sign"]
+        seen += [(scene.stamp, t) for t in scene.texts]
+        seen.sort(key=lambda item: (item[0], item[1].box[1] - item[1].box[3]))
+        out: dict[tuple[str, str], tuple[str, str]] = {}
+        for _, t in seen:
+            if grammar.split_arrow(grammar.normalise(t.text))[1] is None:
+                continue
+            reading = grammar.read(t.text)
+            for span in reading.ranges if reading.kind == "sign" and reading.arrow else ():
+                out.setdefault((str(span.low), str(span.high)), (t.text, reading.arrow))
+        return out
+
+    def consistent(self, scene: SceneDescription) -> SceneDescription:
+        """``scene`` without the sign lines whose rooms were read with another arrow before
+        (first_arrows): approaching a junction one reads the board that faces one first, and
+        nearer; the same range with another arrow, read later or smaller, is on a board for
+        another way's traffic (the far wall of a T, the wall opposite a side corridor). Call it
+        before :meth:`on_scene`, so the line left out is not remembered either."""
+        first = self.first_arrows(scene)
+        kept: list[OcrText] = []
+        notes: list[str] = []
+        for t in scene.texts:
+            reading = grammar.read(t.text)
+            other = next(
+                (
+                    first[key][0]
+                    for span in reading.ranges
+                    if (key := (str(span.low), str(span.high))) in first
+                    and reading.arrow is not None
+                    and first[key][1] != reading.arrow
+                ),
+                None,
+            )
+            if other is not None and reading.kind == "sign":
+                notes.append(
+                    f"{MEMORY_NOTE}: '{t.text}' ({t.camera} camera) points another way than "
+                    f"'{other}' read before it on this corridor: a board for another way's "
+                    "traffic, left out"
+                )
+                continue
+            kept.append(t)
+        if not notes:
+            return scene
+        merged = [n[:512] for n in [*scene.notes, *notes]][-32:]
+        return scene.model_copy(update={"texts": kept, "notes": merged})
+
     def recalled_signs(self, scene: SceneDescription) -> list[OcrText]:
         """Signs read earlier on this leg that the scene does not show (newest reading of each)."""
         shown = {grammar.normalise(t.text) for t in scene.texts}
@@ -121,13 +173,14 @@ class TripMemory:
         if not recalled and not plates:
             return scene
         notes = list(scene.notes)
+        recalled = recalled[: max(0, 256 - len(scene.texts))]  # SceneDescription holds 256
         if recalled:
-            listed = "; ".join(f"'{t.text}' ({t.camera} camera)" for t in recalled)
-            notes.append(f"{MEMORY_NOTE}: signs read earlier on this corridor, out of view now: {listed}")
+            listed = [f"'{t.text}' ({t.camera} camera)" for t in recalled]
+            notes.append(grammar.recalled_note(listed, len(recalled)))
         if plates:
             notes.append(grammar.PLATES_NOTE + ", ".join(plates))
         texts = list(scene.texts) + recalled
-        return scene.model_copy(update={"texts": texts[:256], "notes": [n[:512] for n in notes][-32:]})
+        return scene.model_copy(update={"texts": texts, "notes": [n[:512] for n in notes][-32:]})
 
 
 @dataclass

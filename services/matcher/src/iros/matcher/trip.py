@@ -385,6 +385,7 @@ class Trip:
             return [Rejected("empty_scene", f"scene {scene.seq} has no spatial facts and no text")]
         self._last_scene_seq = scene.seq
         if not self.view_in_motion:
+            scene = self.memory.consistent(scene)  # another way's board: left out (memory.py)
             self.memory.on_scene(scene)
         if self.view_in_motion and self.settings.pause_while_turning:
             # A view in motion: the executor finishes the turn before it takes another action,

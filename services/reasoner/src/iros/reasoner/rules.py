@@ -61,6 +61,12 @@ class Sign:
         """The line writes the room out: one end of its range (or its one room) is the goal."""
         return self.low.same_room(room) or self.high.same_room(room)
 
+    def numbered_like(self, room: Room) -> bool:
+        """Both ends have as many digits as ``room``: a line of its floor's numbering, not a
+        fragment OCR cut ('05-20(-' of '205-220 <-' at the image's edge)."""
+        width = len(room.digits or str(room.number))
+        return all(len(end.digits or str(end.number)) == width for end in (self.low, self.high))
+
     def specificity(self) -> float:
         """1 for one room, less for a wide range: when two arms' lines both span the goal
         ('203-227 <-' and '205-208 ^' for 207), the narrower one is the better guide, as a
@@ -329,7 +335,10 @@ def decide(
         votes = dict.fromkeys(DIRECTIONS, 0.0)
         cited: dict[Direction, tuple[float, Sign]] = {}
         passed = text_grammar.plates_from_notes(scene.notes)
-        others = signs.other_traffic(scene.texts, passed)  # boards for another way's traffic
+        # Boards for another way's traffic, among the texts in view: recalled ones (the trip
+        # memory's, vetted when read) carry boxes of other frames and would join a board here.
+        in_view = scene.texts[: len(scene.texts) - text_grammar.recalled_from_notes(scene.notes)]
+        others = signs.other_traffic(in_view, passed)
         read = _once_per_line(
             (text.confidence * (1.5 if text.camera == "front" else 1.0), sign)
             for i, text in enumerate(scene.texts)
@@ -341,7 +350,8 @@ def decide(
         named = any(sign.lists(room) and sign.names(room) for _, sign in read)
         for weight, sign in read:
             if not sign.lists(room):
-                votes[sign.direction] -= 0.25 * weight  # the goal is not that way
+                if sign.numbered_like(room):  # a fragment cut at the image's edge ('05-20'): no cue
+                    votes[sign.direction] -= 0.25 * weight  # the goal is not that way
             elif sign.names(room) or not named:
                 votes[sign.direction] += weight * sign.specificity()
                 if sign.direction not in cited or weight > cited[sign.direction][0]:
