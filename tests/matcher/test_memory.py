@@ -80,7 +80,7 @@ def test_a_line_read_again_with_another_arrow_at_the_junction_is_another_ways_bo
     assert [t.text for t in kept.texts] == ["301-302 ->", "304"]
     assert any("'305-332 <-'" in n and "'305-332 ↑'" in n and "another way" in n for n in kept.notes)
     assert memory.consistent(scene(3, [text("303-334 <-")])).texts  # the same arrow again: kept
-    # an arrow only inferred from a digit ('305-3321') is no first reading to contradict
+    # a line read without its arrow ('305-3321') is no first reading to contradict
     inferred = TripMemory(keep_s=30.0)
     inferred.on_scene(scene(1, [text("305-3321", camera="right")]))
     assert [t.text for t in inferred.consistent(scene(2, [text("305-332 <-")])).texts] == ["305-332 <-"]

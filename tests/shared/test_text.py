@@ -33,8 +33,9 @@ READINGS = [
     # rapidocr's misreads of sign lines in `iros eval` (residential, glass): never door plates
     ("503-517-2", "sign", [], ["503-517"], None),  # the arrow '->' read as '-2'
     ("503-5172", "sign", [], ["503-517"], None),  # ... as a digit on the high end ('<-' too)
-    ("305-3321", "sign", [], ["305-332"], "forward"),  # '305-332 ↑': the up-arrow read as '1'
-    ("505-5071", "sign", [], ["505-507"], "forward"),
+    # '305-332 ↑' read '305-3321': the '1' is its arrow, but a direction only guessed from a
+    # digit sent the demo past its turn when the goal's own line ('304-306 <-') went unread
+    ("305-3321", "sign", [], ["305-332"], None),
     ("305-3321 <-", "sign", [], ["305-332"], "left"),  # a glyph read beside it says more
     ("A307-A326(-", "sign", [], ["A307-A326"], "left"),  # '<-' read as '(-'
     ("201-202-)", "sign", [], ["201-202"], "right"),  # '->' read as '-)'

@@ -6,8 +6,8 @@ pointing right to all of them, ``Room 306`` a door plate, ``A301-A310 ←`` a si
 rooms. What it handles, each seen from a real OCR engine:
 
 - arrows as glyphs (``→ ← ↑ ↓ ➔ ⇒ ⟵ ▶ 个``), as ASCII (``-> <- => > < ^``, and OCR's
-  ``(-`` / ``-)``), as words (``left``, ``right``, ``ahead``, ``straight on``) next to room
-  numbers, and an up-arrow read as a range's extra last digit ``1`` (``305-3321``);
+  ``(-`` / ``-)``) and as words (``left``, ``right``, ``ahead``, ``straight on``) next to room
+  numbers;
 - separators OCR varies: middle dots (``76·155``), en/em dashes, tildes, ``to``;
 - lost spaces (``FLOOR1``, ``102CCB``) and letters read into digits (``3O6``, ``1l4``);
 - compound room ids (``32-076``, ``E14-102``, ``E25 125``) told from ranges (``301-310``):
@@ -53,10 +53,6 @@ ARROW_WORDS: tuple[tuple[str, Direction], ...] = (
     (r"left", "left"),
     (r"right", "right"),
 )
-# The one arrow a range's extra digit still tells: a drawn up-arrow read as '1' ('305-3321' of
-# '305-332 ↑', '505-5071' of '505-507 ↑' on the simulator's boards). A '2' tail stands for '->'
-# and '<-' alike ('503-5172', '505-5072'), so it tells nothing.
-DIGIT_ARROWS: dict[str, Direction] = {"1": "forward"}
 _ARROW_GLYPHS = re.compile("|".join(re.escape(m) for m, _ in ARROW_MARKS))
 _ARROW_OF = dict(ARROW_MARKS)
 _ARROW_WORD = re.compile(r"\b(" + "|".join(w for w, _ in ARROW_WORDS) + r")\b", re.IGNORECASE)
@@ -203,7 +199,6 @@ def read(text: str) -> Reading:
     body, arrow = split_arrow(normalise(text))
     rooms: list[Room] = []
     ranges: list[RoomRange] = []
-    tail_arrows: list[Direction] = []
 
     def take_range(m: re.Match[str]) -> str:
         a, b = _PART.match(m[1]), _PART.match(m[2])
@@ -213,8 +208,6 @@ def read(text: str) -> Reading:
         # one digit more on the high end: its arrow read as a digit ('503-5172' of '503-517 ->')
         extra = len(high_digits) == len(a[2]) + 1 and len(a[2]) >= 3 and not b[3]
         if extra and int(high_digits[:-1]) > int(a[2]):
-            if high_digits[-1] in DIGIT_ARROWS:
-                tail_arrows.append(DIGIT_ARROWS[high_digits[-1]])
             high_digits = high_digits[:-1]
         if len(a[2]) == len(high_digits) and len(a[2]) >= 2:
             low, high = _room(a[1], a[2], a[3]), _room(b[1] or a[1], high_digits, b[3])
@@ -250,8 +243,6 @@ def read(text: str) -> Reading:
 
     body = _SINGLE.sub(take_single, body)
     words = [w for w in re.findall(r"[A-Z]+", body)]
-    if arrow is None and ranges and tail_arrows:
-        arrow = tail_arrows[0]
     if arrow is None and (rooms or ranges):
         found = _ARROW_WORD.search(body)
         if found is not None:

@@ -89,8 +89,7 @@ class TripMemory:
     def first_arrows(self, scene: SceneDescription) -> dict[tuple[str, str], tuple[str, str]]:
         """Each room range's arrow as first read on this leg, ``scene`` included, with that
         reading's text: earlier key frames first, then within one key frame the larger text (the
-        nearer board). Only arrows OCR read as marks (glyph or ASCII) count, not one inferred
-        from a digit."""
+        nearer board). Only arrows OCR read as marks (glyph or ASCII) count, not a word."""
         seen = [(s.stamp, s.text) for s in self._this_leg(scene.stamp) if s.kind == "sign"]
         seen += [(scene.stamp, t) for t in scene.texts]
         seen.sort(key=lambda item: (item[0], item[1].box[1] - item[1].box[3]))
