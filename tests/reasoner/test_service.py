@@ -166,7 +166,12 @@ def test_gemma3_service_supersedes_holds_on_deadline_and_thinks(
         assert decision.request_id == "now" and decision.source == "system2"
         assert decision.action.kind not in (ActionKind.HOLD, ActionKind.ESTOP)
         assert decision.stats["tokens"] <= 24 + 12 and decision.stats["ttft_s"] > 0
+        # The reply goes out before the service counts it: wait for the count, not a quiet CPU.
+        deadline = time.monotonic() + 20.0
         counters = _wait_healthy(router).counters
+        while counters.get("think_ok") != 1 and time.monotonic() < deadline:
+            time.sleep(0.1)
+            counters = _wait_healthy(router).counters
         assert counters.get("think_superseded") == 1 and counters.get("think_hold") == 1
         assert counters.get("table_internal") == 1 and counters.get("think_ok") == 1
     finally:
