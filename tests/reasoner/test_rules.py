@@ -240,7 +240,7 @@ def test_a_recalled_sign_never_joins_a_board_in_view() -> None:
     )
     notes = [
         text_grammar.PLATES_NOTE + "202, 201",
-        text_grammar.recalled_note(["'205-220 <-' (right camera)"], 1),
+        text_grammar.recalled_note(["'205-220 <-' (right camera)"]),
     ]
     goal = Goal(id="trip-1", text="go to room 209", destination_text="209")
     decision = rules.decide(goal, s.model_copy(update={"texts": [board, recalled], "notes": notes}))

@@ -340,9 +340,9 @@ RECALLED_NOTE = f"{MEMORY_NOTE}: signs read earlier on this corridor, out of vie
 _RECALLED_COUNT = re.compile(re.escape(RECALLED_NOTE) + r" \(the last (\d+) texts\)")
 
 
-def recalled_note(texts: Sequence[str], count: int) -> str:
-    """The note for ``count`` recalled sign texts appended at the end of a scene's texts."""
-    return f"{RECALLED_NOTE} (the last {count} texts): " + "; ".join(texts)
+def recalled_note(texts: Sequence[str]) -> str:
+    """The note for recalled sign texts (as listed) appended at the end of a scene's texts."""
+    return f"{RECALLED_NOTE} (the last {len(texts)} texts): " + "; ".join(texts)
 
 
 def recalled_from_notes(notes: Sequence[str]) -> int:

@@ -175,7 +175,7 @@ class TripMemory:
         recalled = recalled[: max(0, 256 - len(scene.texts))]  # SceneDescription holds 256
         if recalled:
             listed = [f"'{t.text}' ({t.camera} camera)" for t in recalled]
-            notes.append(grammar.recalled_note(listed, len(recalled)))
+            notes.append(grammar.recalled_note(listed))
         if plates:
             notes.append(grammar.PLATES_NOTE + ", ".join(plates))
         texts = list(scene.texts) + recalled
