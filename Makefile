@@ -10,7 +10,8 @@ PYPROJECTS := $(foreach d,$(DISTS),$(d)/pyproject.toml)
 
 $(PY):
 	python3 -m venv $(VENV)
-	$(PIP) install -q --upgrade pip "setuptools>=68" wheel
+	# poetry-core: compose-go builds from its sdist where its wheel (glibc 2.39) does not fit
+	$(PIP) install -q --upgrade pip "setuptools>=68" wheel poetry-core
 
 install: $(STAMP)
 
