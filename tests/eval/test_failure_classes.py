@@ -26,18 +26,7 @@ SETTINGS = EvalSettings(system_two_s=(2.0, 2.0), table_s=(2.0, 2.0), width=640, 
 CASES = [
     ("late_sign_t", "205"),  # (1) the junction's sign is out of view when the branches open
     ("signless_crossing", "122"),  # (2) no signs: the first plate of each arm
-    # Known gaps (issue 16 stays open), measured with this file's settings. Strict: once fixed,
-    # each turns red and loses the mark.
-    pytest.param(
-        "dead_end_behind",
-        "301",  # (3) a dead end ahead, the goal behind
-        marks=pytest.mark.xfail(
-            reason="measured: arrives, but 15.1 m for a 4.0 m route: a run of plates passed needs "
-            "three plates (two across the corridor come in either order), so 305, 306, 307 say "
-            "'behind' only ~5 m into the dead end (with two plates: 12.9 m, still over 10 m)",
-            strict=True,
-        ),
-    ),
+    ("dead_end_behind", "301"),  # (3) a dead end ahead, the goal behind: turn round early
     ("long_corridor_plate", "410"),  # (4) the plate beside the door: stop at the door
     ("decoy_text", "304"),  # other rooms' numbers on plates, posters and a sign
 ]

@@ -174,7 +174,24 @@ def test_the_trip_hands_the_ways_taken_from_a_junction_to_system_two(minilm: Cac
         at(x, 0.0, 2.0 + x)
     at(0.3, math.pi, 20.0)  # back at the junction, heading west
     again = next(e for e in trip.on_scene(scene(21, [])) if isinstance(e, SendThink))
-    assert ways_from_notes(again.request.scene.notes) == ["forward", "back"]
+    # east was tried; west, behind the robot where the trip began, never was
+    assert ways_from_notes(again.request.scene.notes) == ["back"]
+
+
+def test_where_the_trip_began_the_way_behind_is_untried() -> None:
+    """A robot put down facing a dead end (dead_end_behind) must be free to turn round at once:
+    the way behind its first pose was never driven. Once it has driven radius_m, it has."""
+    memory = JunctionMemory(radius_m=3.0)
+    east = 0.0
+    memory.on_pose(Pose2D(x=0.0, y=0.0, yaw=east))
+    assert memory.at_turnover(Pose2D(x=0.0, y=0.0, yaw=east)) == []
+    memory.on_pose(Pose2D(x=2.0, y=0.0, yaw=east))
+    assert memory.at_turnover(Pose2D(x=2.0, y=0.0, yaw=east)) == []  # still the start: back untried
+    for x in (4.0, 8.0, 12.0):
+        memory.on_pose(Pose2D(x=x, y=0.0, yaw=east))
+    memory.at_turnover(Pose2D(x=12.0, y=0.0, yaw=east))  # a junction it drove up to
+    memory.on_pose(Pose2D(x=12.5, y=0.0, yaw=east))
+    assert memory.at_turnover(Pose2D(x=12.2, y=0.0, yaw=east)) == ["back"]  # came from there
 
 
 def test_another_ways_sign_board_is_not_remembered() -> None:
@@ -191,3 +208,47 @@ def test_another_ways_sign_board_is_not_remembered() -> None:
     own = [line("302-318 ^", (0.1, 0.0, 0.25, 0.1))]
     memory.on_scene(scene(3, board + own))
     assert [t.text for t in memory.recall(scene(4, [])).texts] == ["302-318 ^"]
+
+
+def test_plates_passed_stand_in_the_order_of_their_doors_not_of_their_reads() -> None:
+    """Two plates across the corridor are read in either order (the right camera reads 306,
+    5 m on, before the left one reads 305 at 2.5 m, say); placed by bearing and the side wall
+    they stand where their doors are, and two placed 2 m or more apart are a run."""
+    from iros.shared.doors import DoorGeometry
+    from iros.shared.text import placed_plates_from_notes
+    from tests.plates import plate
+
+    memory = TripMemory(keep_s=60.0, door=DoorGeometry())
+    walls = {"left": 1.0, "right": 1.0}
+    memory.on_odometry(10.0)  # the leg began at 0 m
+    memory.on_scene(scene(1, [plate("right", 3.0, text="306")]), walls)  # its door at 13.75 m
+    memory.on_odometry(11.0)
+    memory.on_scene(scene(2, [plate("right", 2.0, text="306"), plate("left", 1.5, text="305")]), walls)
+    memory.on_odometry(11.5)
+    memory.on_scene(scene(3, [plate("left", 1.0, text="305")]), walls)  # its door at 11.75 m
+    placed = memory.placed_plates(3.0)
+    assert [room for room, _ in placed] == ["305", "306"]
+    assert [at for _, at in placed] == pytest.approx([11.75, 13.75], abs=0.05)
+    noted = memory.recall(scene(4, [], stamp=3.0))
+    assert [(str(r), round(at or 0, 1)) for r, at in placed_plates_from_notes(noted.notes)] == [
+        ("305", 11.8),
+        ("306", 13.8),
+    ]
+    # no side wall measured (an open arm beside the robot): not placed, passed as first read
+    unplaced = TripMemory(keep_s=60.0, door=DoorGeometry())
+    for seq, texts in enumerate([[plate("right", 3.0, text="306")], [plate("left", 1.0, text="305")]] * 2):
+        unplaced.on_scene(scene(seq + 1, texts))
+    assert unplaced.placed_plates(4.0) == [("306", None), ("305", None)]
+
+
+def test_the_leg_starts_the_places_again_after_a_turn() -> None:
+    from iros.shared.doors import DoorGeometry
+    from tests.plates import plate
+
+    memory = TripMemory(keep_s=60.0, door=DoorGeometry())
+    memory.on_odometry(20.0)
+    memory.on_turn_done()
+    memory.on_odometry(21.0)
+    for seq in (1, 2):
+        memory.on_scene(scene(seq, [plate("left", 2.0, text="410")]), {"left": 1.0})
+    assert memory.placed_plates(2.0) == [("410", pytest.approx(2.25, abs=0.05))]

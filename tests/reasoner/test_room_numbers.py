@@ -7,7 +7,7 @@ import pytest
 from iros.reasoner import rules
 from iros.shared.doors import DoorGeometry
 from iros.shared.messages import Action, ActionKind, Goal, OcrText
-from iros.shared.text import PLATES_NOTE, parse_room, plates_from_notes
+from iros.shared.text import PLATES_NOTE, parse_room, plates_from_notes, plates_note
 from tests.reasoner.scenes import floor, ocr, scene, t_junction, wall
 
 pytestmark = pytest.mark.unit
@@ -115,6 +115,11 @@ def test_decide_turns_back_when_the_plates_passed_run_away_from_the_goal() -> No
     toward = corridor.model_copy(update={"notes": [PLATES_NOTE + "206, 208, 210"]})
     assert rules.decide(GOAL, toward).action == FORWARD
     assert plates_from_notes(toward.notes) == rooms("206", "208", "210")
+    # two plates whose doors the trip memory placed 2.8 m apart are a run (dead_end_behind)
+    placed = corridor.model_copy(update={"notes": [plates_note([("220", 2.5), ("222", 5.3)])]})
+    assert rules.decide(GOAL, placed).action == BACK
+    read = corridor.model_copy(update={"notes": [PLATES_NOTE + "220, 222"]})  # not placed
+    assert rules.decide(GOAL, read).action == FORWARD
 
 
 # residential seed 0 in `iros eval` (goal 510): what OCR made of the junction's signs, in view

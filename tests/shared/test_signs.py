@@ -88,9 +88,25 @@ def test_number_trend(numbers: list[int], expected: bool | None) -> None:
     assert number_trend(numbers) is expected
 
 
+@pytest.mark.parametrize(("numbers", "placed", "expected"), [
+    ([305, 306], [2.5, 5.3], True),  # dead_end_behind: both doors placed on the walls, 2.8 m apart
+    ([102, 101], [5.5, 3.0], True),  # read 102 first, but 101 stands first: they rise
+    ([305, 306], [2.5, 3.8], None),  # 1.3 m apart: a placement's error could swap them
+    ([305, 306], [2.5, None], None),  # one not placed (no side wall measured)
+    ([305, 306], [], None),  # not placed at all: read order
+    ([305, 306, 307], [None, None, None], True),  # three: a run as before
+])  # fmt: skip
+def test_number_trend_of_two_placed_plates(
+    numbers: list[int], placed: list[float | None], expected: bool | None
+) -> None:
+    assert number_trend(numbers, placed) is expected
+
+
 def test_goal_behind() -> None:
     assert goal_behind(rooms("305", "306", "307"), parse_room("301")) is not None
     assert goal_behind(rooms("305", "306", "307"), parse_room("309")) is None  # ahead
     assert goal_behind(rooms("305", "306"), parse_room("301")) is None  # two plates: no run yet
+    assert goal_behind(rooms("305", "306"), parse_room("301"), [2.5, 5.3]) is not None  # placed
+    assert goal_behind(rooms("305", "306"), parse_room("307"), [2.5, 5.3]) is None  # ahead
     # misreads and other floors are not a run
     assert goal_behind(rooms("305", "28", "3061"), parse_room("301")) is None

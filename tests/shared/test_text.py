@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import pytest
 
+from iros.shared import text
 from iros.shared.text import Line, merge_lines, names_room, parse_room, read
 
 pytestmark = pytest.mark.unit
@@ -145,3 +146,14 @@ def test_real_plates_accepted_and_others_not(lines: list[str], primary: str) -> 
     number = parse_room(primary).number
     others = {p for _, p in REAL_PLATES if parse_room(p).number != number}
     assert not any(names_room(t, other) for t in lines for other in others)
+
+
+def test_the_plates_note_carries_each_door_place_and_reads_back() -> None:
+    note = text.plates_note([("305", 2.46), ("A306", None), ("307", 7.5)])
+    assert note == text.PLATES_NOTE + "305 at 2.5 m, A306, 307 at 7.5 m"
+    placed = text.placed_plates_from_notes(["Range: ...", note])
+    assert [(str(r), at) for r, at in placed] == [("305", 2.5), ("A306", None), ("307", 7.5)]
+    assert [str(r) for r in text.plates_from_notes([note])] == ["305", "A306", "307"]
+    # a note of the former kind (room ids alone) still reads
+    assert [str(r) for r in text.plates_from_notes([text.PLATES_NOTE + "101, 102"])] == ["101", "102"]
+    assert text.placed_plates_from_notes([]) == []

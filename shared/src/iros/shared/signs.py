@@ -30,6 +30,9 @@ BOARD_GAP = 1.0  # lines of one board: stacked with at most this many line heigh
 BOARD_OVERLAP = 0.5  # ... and overlapping in x by at least this share of the narrower line
 PLATE_MIN_CENTRE_Y = 0.25  # plates hang at eye height; signs hang higher (top of the image)
 TREND_AGREEMENT = 0.75  # share of the steps between plates passed that must agree for a run
+# Two plates placed on the corridor's walls this far apart (their doors, by bearing and the side
+# sensor: a few cm) stand in a known order: a run, where two read in passing order are not.
+PLACED_RUN_M = 2.0
 
 
 def _same_board(a: OcrText, b: OcrText) -> bool:
@@ -110,13 +113,19 @@ def comparable(room: grammar.Room, goal: grammar.Room) -> bool:
     return not (room.prefix and goal.prefix and room.prefix != goal.prefix)
 
 
-def number_trend(numbers: Sequence[int]) -> bool | None:
+def number_trend(numbers: Sequence[int], placed: Sequence[float | None] = ()) -> bool | None:
     """Whether door numbers read in passing order rise (True) or fall (False); None when they
     do not tell: fewer than three (two plates across the corridor are read in either order:
     101 on the left at 3 m and 102 on the right at 5.5 m often come 102 first), or steps that
     disagree more than TREND_AGREEMENT allows (a corridor numbered side by side, or a misread,
-    is not a run)."""
+    is not a run). Two plates do tell when ``placed`` (each one's door along the corridor, in
+    metres, aligned with ``numbers``) puts both on the corridor's walls PLACED_RUN_M apart or
+    more: their order is where they stand, not when they were read."""
     steps = [b - a for a, b in itertools.pairwise(numbers) if b != a]
+    if len(steps) == 1 and len(placed) == len(numbers):
+        first, last = placed[0], placed[-1]
+        if first is not None and last is not None and abs(last - first) >= PLACED_RUN_M:
+            return (steps[0] > 0) == (last > first)
     if len(steps) < 2:
         return None
     up = sum(1 for d in steps if d > 0)
@@ -126,11 +135,24 @@ def number_trend(numbers: Sequence[int]) -> bool | None:
     return up > down
 
 
-def goal_behind(passed: Sequence[grammar.Room], goal: grammar.Room) -> str | None:
-    """Why the goal lies behind, when the plates passed on this corridor (oldest first) run
-    away from its number and it is outside their run; None when they do not say so."""
-    run = [r.number for r in passed if comparable(r, goal) and not r.same_room(goal)]
-    rising = number_trend(run)
+def plate_run(
+    passed: Sequence[grammar.Room], goal: grammar.Room, placed: Sequence[float | None] = ()
+) -> tuple[list[int], bool | None]:
+    """The numbers of the plates passed that compare with the goal's (passing order, not the
+    goal's own) and whether they rise (number_trend; ``placed`` aligned with ``passed``)."""
+    keep = [i for i, r in enumerate(passed) if comparable(r, goal) and not r.same_room(goal)]
+    numbers = [passed[i].number for i in keep]
+    where = [placed[i] for i in keep] if len(placed) == len(passed) else []
+    return numbers, number_trend(numbers, where)
+
+
+def goal_behind(
+    passed: Sequence[grammar.Room], goal: grammar.Room, placed: Sequence[float | None] = ()
+) -> str | None:
+    """Why the goal lies behind, when the plates passed on this corridor (passing order; their
+    places as in plate_run) run away from its number and it is outside their run; None when
+    they do not say so."""
+    run, rising = plate_run(passed, goal, placed)
     if rising is None:
         return None
     if (goal.number < min(run)) if rising else (goal.number > max(run)):

@@ -333,7 +333,9 @@ def _joined(a: Line, b: Line) -> Line:
 # The trip memory's note on a turnover scene (matcher -> reasoner): plain text both System Two
 # backends read, the VLM in its prompt and the rule reasoner through plates_from_notes.
 MEMORY_NOTE = "Trip memory"
-PLATES_NOTE = f"{MEMORY_NOTE}: door plates passed on this corridor, oldest first: "
+# In passing order: by where their doors stand along the corridor when the memory placed every
+# one of them (metres of odometry from where the robot entered the corridor), else as first read.
+PLATES_NOTE = f"{MEMORY_NOTE}: door plates passed on this corridor, in passing order: "
 # Signs recalled from earlier key frames are appended to the scene's texts; the note says how
 # many, so a reader can tell them from what is in view (their boxes are of other frames).
 RECALLED_NOTE = f"{MEMORY_NOTE}: signs read earlier on this corridor, out of view now"
@@ -424,10 +426,30 @@ def ways_from_notes(notes: Sequence[str]) -> list[str]:
     return []
 
 
-def plates_from_notes(notes: Sequence[str]) -> list[Room]:
-    """The rooms of the plates-passed note, oldest first ([] when there is none)."""
+def plates_note(plates: Sequence[tuple[str, float | None]]) -> str:
+    """The plates-passed note: room ids in passing order, each with its door's place along the
+    corridor where the memory placed it ('305 at 9.5 m')."""
+    return PLATES_NOTE + ", ".join(r if at is None else f"{r} at {at:.1f} m" for r, at in plates)
+
+
+def placed_plates_from_notes(notes: Sequence[str]) -> list[tuple[Room, float | None]]:
+    """The plates-passed note's rooms in passing order, each with its place (metres) or None
+    ([] when there is none)."""
     for note in notes:
         if note.startswith(PLATES_NOTE):
-            rooms = (parse_room(p) for p in note[len(PLATES_NOTE) :].split(","))
-            return [r for r in rooms if r is not None]
+            out: list[tuple[Room, float | None]] = []
+            for item in note[len(PLATES_NOTE) :].split(","):
+                found = _PLACED_PLATE.fullmatch(item.strip())
+                room = parse_room(found[1] if found else item)
+                if room is not None:
+                    out.append((room, float(found[2]) if found else None))
+            return out
     return []
+
+
+_PLACED_PLATE = re.compile(r"(.+?) at (-?\d+(?:\.\d+)?) m")
+
+
+def plates_from_notes(notes: Sequence[str]) -> list[Room]:
+    """The rooms of the plates-passed note, in passing order ([] when there is none)."""
+    return [room for room, _ in placed_plates_from_notes(notes)]

@@ -14,7 +14,7 @@ Only OCR text and the executor's own state go in, never the simulator's pose.
 
     memory.on_odometry(metres)          # executor/state: the way driven so far (odometer)
     scene = memory.consistent(scene)   # every key frame: lines contradicting earlier ones out
-    memory.on_scene(scene)             # every key frame
+    memory.on_scene(scene, walls)      # every key frame (walls: the side sensors, placing plates)
     memory.on_turn_done()              # the executor finished a CW/CCW/TurnBack
     memory.recall(scene)               # a turnover: what to add to the scene for System Two
 """
@@ -22,10 +22,13 @@ Only OCR text and the executor's own state go in, never the simulator's pose.
 from __future__ import annotations
 
 import math
+import statistics
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from iros.shared import signs
 from iros.shared import text as grammar
+from iros.shared.doors import DoorGeometry, door_placement
 from iros.shared.messages import OcrText, Pose2D, SceneDescription
 
 MEMORY_NOTE = grammar.MEMORY_NOTE
@@ -39,6 +42,9 @@ class Sighting:
     kind: str  # 'sign' or 'plate' (iros.shared.text.Reading.kind)
     rooms: tuple[str, ...] = ()  # a plate's room ids, parsed once
     driven_m: float = 0.0  # the odometer when it was read
+    # a plate's door along this leg (metres of odometry from the leg's start), placed by its
+    # bearing and the side wall (iros.shared.doors); None when not so placed
+    at_m: float | None = None
 
 
 PASSING_CAMERAS = ("left", "right")  # a plate read beside the robot is passed; one ahead is not yet
@@ -47,7 +53,9 @@ PASSING_CAMERAS = ("left", "right")  # a plate read beside the robot is passed; 
 @dataclass
 class TripMemory:
     """``confirm_reads``: a plate counts as passed once read on that many key frames (a
-    misread is rarely the same twice)."""
+    misread is rarely the same twice). ``door``: the side cameras' geometry, which places a
+    plate's door along the corridor from its bearing and the side wall (None: plates are not
+    placed, and pass in the order first read)."""
 
     keep_s: float = 30.0
     keep_m: float = 0.0  # 0: by time alone
@@ -56,11 +64,13 @@ class TripMemory:
     confirm_reads: int = 2
     sightings: list[Sighting] = field(default_factory=list)
     odometer_m: float = 0.0  # the way driven so far (executor/state odometry)
+    door: DoorGeometry | None = None
+    leg_start_m: float = 0.0  # the odometer when this leg began
 
     def on_odometry(self, driven_m: float) -> None:
         self.odometer_m = driven_m
 
-    def on_scene(self, scene: SceneDescription) -> None:
+    def on_scene(self, scene: SceneDescription, walls: Mapping[str, float] | None = None) -> None:
         # the board of another way's traffic (it sends the rooms just passed ahead) is no sign
         # for this corridor: not remembered as one (iros.shared.signs)
         passed = [r for p in self.plates_passed(scene) if (r := grammar.parse_room(p)) is not None]
@@ -69,13 +79,27 @@ class TripMemory:
             reading = grammar.read(t.text)
             if reading.kind == "plate" or (reading.kind == "sign" and i not in skip):
                 rooms = tuple(str(r) for r in reading.rooms)
+                at = self._place(t, walls or {}) if reading.kind == "plate" else None
                 self.sightings.append(
-                    Sighting(t, scene.stamp, self.leg, reading.kind, rooms, self.odometer_m)
+                    Sighting(t, scene.stamp, self.leg, reading.kind, rooms, self.odometer_m, at)
                 )
         del self.sightings[: max(0, len(self.sightings) - self.max_items)]
 
+    def _place(self, text: OcrText, walls: Mapping[str, float]) -> float | None:
+        """Where the door of plate ``text`` stands along this leg: only a plate placed by the
+        side wall counts (one whose size disagrees with the wall hangs elsewhere: a side
+        arm's far wall seen through its mouth)."""
+        wall = walls.get(text.camera)
+        if self.door is None or wall is None:
+            return None
+        placed = door_placement(text, self.door, wall)
+        if placed is None or not placed.by_wall:
+            return None
+        return self.odometer_m - self.leg_start_m + placed.offset_m
+
     def on_turn_done(self) -> None:
         self.leg += 1
+        self.leg_start_m = self.odometer_m
 
     def _this_leg(self, now: float) -> list[Sighting]:
         return [
@@ -148,27 +172,40 @@ class TripMemory:
 
     def plates_passed(self, scene: SceneDescription) -> list[str]:
         """Room ids of the door plates read beside the robot on this leg (a side camera, on
-        ``confirm_reads`` key frames), oldest first, each once."""
-        return self._passed(scene.stamp)
+        ``confirm_reads`` key frames), in passing order (:meth:`placed_plates`), each once."""
+        return [room for room, _ in self.placed_plates(scene.stamp)]
 
-    def plates_passed_now(self) -> list[str]:
-        """:meth:`plates_passed` as of the newest key frame remembered."""
-        return self._passed(max(s.stamp for s in self.sightings)) if self.sightings else []
+    def placed_plates_now(self) -> list[tuple[str, float | None]]:
+        """:meth:`placed_plates` as of the newest key frame remembered."""
+        return self.placed_plates(max(s.stamp for s in self.sightings)) if self.sightings else []
 
-    def _passed(self, now: float) -> list[str]:
+    def placed_plates(self, now: float) -> list[tuple[str, float | None]]:
+        """The plates passed as of ``now``, each with its door's place along the leg (the median
+        of its placed reads; None when none was placed): ordered by place when every one is
+        placed (two across the corridor are read in either order), else as first read."""
         reads: dict[str, set[float]] = {}
+        places: dict[str, list[float]] = {}
         for s in self._this_leg(now):
             if s.kind == "plate" and s.text.camera in PASSING_CAMERAS and signs.at_eye_height(s.text):
                 for room in s.rooms:
                     reads.setdefault(room, set()).add(s.stamp)
-        return [room for room, stamps in reads.items() if len(stamps) >= self.confirm_reads]
+                    if s.at_m is not None:
+                        places.setdefault(room, []).append(s.at_m)
+        out = [
+            (room, statistics.median(places[room]) if room in places else None)
+            for room, stamps in reads.items()
+            if len(stamps) >= self.confirm_reads
+        ]
+        if all(at is not None for _, at in out):
+            out.sort(key=lambda item: item[1] or 0.0)
+        return out
 
     def recall(self, scene: SceneDescription) -> SceneDescription:
         """``scene`` with the remembered signs added to its texts and the plates passed on this
         leg as a note (both System Two backends read them); the scene itself when nothing is
         remembered."""
         recalled = self.recalled_signs(scene)
-        plates = self.plates_passed(scene)
+        plates = self.placed_plates(scene.stamp)
         if not recalled and not plates:
             return scene
         notes = list(scene.notes)
@@ -177,7 +214,7 @@ class TripMemory:
             listed = [f"'{t.text}' ({t.camera} camera)" for t in recalled]
             notes.append(grammar.recalled_note(listed))
         if plates:
-            notes.append(grammar.PLATES_NOTE + ", ".join(plates))
+            notes.append(grammar.plates_note(plates))
         texts = list(scene.texts) + recalled
         return scene.model_copy(update={"texts": texts, "notes": [n[:512] for n in notes][-32:]})
 
@@ -209,13 +246,18 @@ class JunctionMemory:
     A junction is where a turnover was decided; the way back (where the robot came from) and
     the way it left by (the direction from the junction to the robot once it is ``radius_m``
     away) are remembered. Coming back to a junction, System Two hears the ways already taken,
-    so a branch that led nowhere is not chosen again while another is still untried. Odometry
-    is the executor's dead reckoning (executor/state), never the simulator's pose."""
+    so a branch that led nowhere is not chosen again while another is still untried. Where the
+    trip began the robot came from nowhere: the way behind is not taken there until it has
+    been driven ``radius_m`` from its first pose (a robot put down facing a dead end must be
+    free to turn round). Odometry is the executor's dead reckoning (executor/state), never the
+    simulator's pose."""
 
     radius_m: float = 3.0
     max_junctions: int = 64
     junctions: list[Junction] = field(default_factory=list)
     current: Junction | None = None  # the junction the robot is leaving
+    origin: Pose2D | None = None  # the first pose heard (where the trip began)
+    left_origin: bool = False  # driven radius_m from it since
 
     def near(self, pose: Pose2D) -> Junction | None:
         """The junction remembered within ``radius_m`` of ``pose`` (the nearest), if any."""
@@ -224,6 +266,10 @@ class JunctionMemory:
 
     def on_pose(self, pose: Pose2D) -> None:
         """Every executor state: once away from the junction being left, note the way taken."""
+        if self.origin is None:
+            self.origin = pose
+        elif not self.left_origin:
+            self.left_origin = math.hypot(pose.x - self.origin.x, pose.y - self.origin.y) > self.radius_m
         j = self.current
         if j is not None and math.hypot(pose.x - j.x, pose.y - j.y) > self.radius_m:
             j.taken.append(math.atan2(pose.y - j.y, pose.x - j.x))
@@ -239,7 +285,8 @@ class JunctionMemory:
             del self.junctions[: max(0, len(self.junctions) - self.max_junctions)]
         ways = sorted({relative_way(h, pose.yaw) for h in j.taken}, key=grammar.WAYS.index)
         came = pose.yaw + math.pi
-        if not any(relative_way(h, pose.yaw) == "back" for h in j.taken):
+        came_from_behind = self.left_origin or self.origin is None
+        if came_from_behind and not any(relative_way(h, pose.yaw) == "back" for h in j.taken):
             j.taken.append(came)
         self.current = j
         return ways

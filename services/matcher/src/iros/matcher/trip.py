@@ -242,7 +242,12 @@ class Trip:
         self._plan_ended = False  # told to System Two with the next turnover
 
     def _new_memory(self) -> TripMemory:
-        memory = TripMemory(keep_s=self.settings.memory_s, keep_m=self.settings.memory_m)
+        memory = TripMemory(
+            keep_s=self.settings.memory_s,
+            keep_m=self.settings.memory_m,
+            door=door_geometry(self.settings),
+            leg_start_m=self.odometer_m,
+        )
         memory.on_odometry(self.odometer_m)
         return memory
 
@@ -386,7 +391,7 @@ class Trip:
         self._last_scene_seq = scene.seq
         if not self.view_in_motion:
             scene = self.memory.consistent(scene)  # another way's board: left out (memory.py)
-            self.memory.on_scene(scene)
+            self.memory.on_scene(scene, self.walls)
         if self.view_in_motion and self.settings.pause_while_turning:
             # A view in motion: the executor finishes the turn before it takes another action,
             # and a turnover would stop the turn half-way for a System Two latency.
@@ -519,8 +524,8 @@ class Trip:
         goal = parse_room(self.destination_text or "")
         if goal is None:
             return None
-        passed = [r for p in self.memory.plates_passed_now() if (r := parse_room(p)) is not None]
-        why = goal_behind(passed, goal)
+        placed = [(r, at) for p, at in self.memory.placed_plates_now() if (r := parse_room(p)) is not None]
+        why = goal_behind([r for r, _ in placed], goal, [at for _, at in placed])
         if why is not None:
             self._numbers_leg = self.memory.leg
         return why

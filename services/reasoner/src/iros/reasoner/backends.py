@@ -140,8 +140,9 @@ def memory_cues(notes: Sequence[str], texts: Sequence[str] = ()) -> list[str]:
     if any(n.startswith(text_grammar.PLATES_NOTE) for n in cues):
         cues.append(
             "Door numbers run in order along a corridor (often odd on one side, even on the other): "
-            "if the plates passed run toward the goal's number it is ahead; if they run away, it is "
-            "behind; at a junction, the arm whose first plate is nearest the goal's number leads to it "
+            "if the plates passed (in passing order; 'at N m': where that door stands along this "
+            "corridor) run toward the goal's number it is ahead; if they run away, it is behind; "
+            "at a junction, the arm whose first plate is nearest the goal's number leads to it "
             "(a plate belongs to the arm it is seen in, not to the camera that sees it), and when the "
             "arms read run below and above the goal's number, it is down the one arm not read yet. "
             "Only numbers like the goal's count (as many digits, the same floor); a sign that lists "

@@ -156,18 +156,19 @@ def number_direction(
     passed: Sequence[Room],
     open_dirs: Sequence[Direction],
     door: DoorGeometry | None = None,
+    placed: Sequence[float | None] = (),
 ) -> tuple[Direction, str] | None:
     """Which way the goal's number lies when no sign lists it, from door numbers alone.
 
-    Door numbers run in order along a corridor: if the plates passed on this corridor (oldest
-    first) climb toward the goal, it is ahead; if they run away from it, it is behind. At a
+    Door numbers run in order along a corridor: if the plates passed on this corridor (passing
+    order; ``placed``: their doors' places, signs.plate_run) climb toward the goal, it is ahead;
+    if they run away from it, it is behind. At a
     junction, the first plate of each open arm says which arm's numbers are nearest the goal
     (arms by bearing with the camera geometry ``door``); arms read below and above the goal
     leave the one open arm not read. Returns None when the numbers do not tell (no plates, or a
     tie)."""
     target = room.number
-    numbers = [r.number for r in passed if not r.same_room(room) and signs.comparable(r, room)]
-    rising = signs.number_trend(numbers)
+    numbers, rising = signs.plate_run(passed, room, placed)
     if rising is not None:
         low, high = min(numbers), max(numbers)
         ahead = target > high if rising else target < low
@@ -176,7 +177,8 @@ def number_direction(
         if ahead and "forward" in open_dirs and len(open_dirs) == 1:
             return "forward", f"{trend}, toward {room}: it is ahead"
         if behind:
-            return "back", signs.goal_behind(passed, room) or f"{trend}, away from {room}: it is behind"
+            why = signs.goal_behind(passed, room, placed)
+            return "back", why or f"{trend}, away from {room}: it is behind"
     arms = plates_by_direction(texts, room, passed, door)
     gaps = {d: min(abs(r.number - target) for r in rs) for d, rs in arms.items() if d in open_dirs}
     if len(open_dirs) >= 2 and gaps:
@@ -334,7 +336,8 @@ def decide(
             return at_goal
         votes = dict.fromkeys(DIRECTIONS, 0.0)
         cited: dict[Direction, tuple[float, Sign]] = {}
-        passed = text_grammar.plates_from_notes(scene.notes)
+        placed_plates = text_grammar.placed_plates_from_notes(scene.notes)
+        passed = [r for r, _ in placed_plates]
         # Boards for another way's traffic, among the texts in view: recalled ones (the trip
         # memory's, vetted when read) carry boxes of other frames and would join a board here.
         in_view = scene.texts[: len(scene.texts) - text_grammar.recalled_from_notes(scene.notes)]
@@ -402,7 +405,9 @@ def decide(
                 )
         avoid = {d for d, v in votes.items() if v < 0.0}
         open_dirs = [d for d in open_dirs if d not in avoid] or open_dirs
-        by_number = number_direction(room, scene.texts, passed, open_dirs, door)
+        by_number = number_direction(
+            room, scene.texts, passed, open_dirs, door, [at for _, at in placed_plates]
+        )
         if by_number is not None and by_number[0] not in again:
             way, why = by_number
             return RuleDecision(action_for(way, turn_degrees), why)
