@@ -424,17 +424,20 @@ def test_a_signless_junction_answered_forward_is_crossed_without_asking_again(mi
     trip.on_think_reply(trip._inflight.request.request_id, answer, None, None)
 
 
-@pytest.mark.parametrize("case", ["sign", "far", "turned", "blocked", "timeout", "off"])
+@pytest.mark.parametrize("case", ["sign", "signs_off", "far", "turned", "blocked", "timeout", "off"])
 def test_a_junction_stays_unsettled_where_a_person_would_look_again(
     minilm: CachedEmbedder, case: str
 ) -> None:
-    """A sign (in view, or read earlier on this corridor), another place, a turn since, a
-    protective stop, an answer that was only a timeout, or the setting off: System Two is asked."""
-    settings = SETTINGS.model_copy(update={"settle_signless_junctions": case != "off"})
+    """A sign line System Two was not shown, a signed junction with matcher.settle_unchanged_signs
+    off, another place, a turn since, a protective stop, an answer that was only a timeout, or
+    the setting off: System Two is asked."""
+    settings = SETTINGS.model_copy(
+        update={"settle_signless_junctions": case != "off", "settle_unchanged_signs": case != "signs_off"}
+    )
     trip, request = started(minilm, settings)
     trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
     trip.on_executor_state(ExecutorState(stamp=2.0, state="Hold", pose=Pose2D(x=-1.0, y=0.0, yaw=0.0)))
-    first = [ocr("301-303 ->", "front", "right")] if case == "sign" else None
+    first = [ocr("301-310 ->", "front", "right")] if case == "signs_off" else None
     (think,) = thinks(trip.on_scene(side_branch(1, first)))
     if case == "timeout":
         answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="timeout", reason="deadline")
@@ -449,7 +452,40 @@ def test_a_junction_stays_unsettled_where_a_person_would_look_again(
     trip.on_executor_state(
         ExecutorState(stamp=4.0, state=state, safety=safety, pose=Pose2D(x=x, y=0.0, yaw=0.0))
     )
-    assert thinks(trip.on_scene(side_branch(2))), case
+    later = [ocr("301-310 <-", "front", "left")] if case == "sign" else None  # a line read anew
+    assert thinks(trip.on_scene(side_branch(2, later))), case
+
+
+def test_a_signed_junction_answered_forward_is_crossed_while_no_new_line_is_read(
+    minilm: CachedEmbedder,
+) -> None:
+    """office A313 s2: System Two answered 'A302-315 ↑ lists A313: forward', and the key frames
+    a metre on each stopped the robot for another 20 s answer on the same board. The same lines
+    again (OCR's '(-' for '<-', the board now out of view and recalled, or lines that do not
+    list the goal) take that answer; a line naming the goal's way anew asks, and so does an
+    answer with a turn to follow (Forward up to a mouth, then the turn)."""
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    trip.on_executor_state(ExecutorState(stamp=2.0, state="Hold", pose=Pose2D(x=-1.0, y=0.0, yaw=0.0)))
+    board = [ocr("301-310 ↑", "front", "front"), ocr("311-320 <-", "front", "left")]
+    (think,) = thinks(trip.on_scene(side_branch(1, board)))
+    answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="sign: forward")
+    trip.on_think_reply(think.request.request_id, answer, None, None)
+    trip.on_executor_state(ExecutorState(stamp=3.0, state="Forward", pose=Pose2D(x=0.0, y=0.0, yaw=0.0)))
+    same = [ocr("301-310 ↑", "front", "front"), ocr("311-320 (-", "front", "left"), ocr("EXIT ->")]
+    effects = trip.on_scene(side_branch(2, same))
+    assert thinks(effects) == []
+    (again,) = decisions(effects)
+    assert again.action == FORWARD and "answered at scene 1" in again.reason
+    trip.on_executor_state(ExecutorState(stamp=4.0, state="Forward", pose=Pose2D(x=0.5, y=0.0, yaw=0.0)))
+    assert thinks(trip.on_scene(side_branch(3))) == []  # out of view now: recalled, the same lines
+    trip.on_executor_state(ExecutorState(stamp=5.0, state="Forward", pose=Pose2D(x=1.0, y=0.0, yaw=0.0)))
+    (asked,) = thinks(trip.on_scene(side_branch(4, [ocr("305-309 <-", "left", "left")])))
+    # an answer with a turn to follow is no settled Forward: the next turnover asks
+    planned = answer.model_copy(update={"seq": 4, "then": LEFT})
+    trip.on_think_reply(asked.request.request_id, planned, None, None)
+    trip.on_executor_state(ExecutorState(stamp=6.0, state="Forward", pose=Pose2D(x=1.5, y=0.0, yaw=0.0)))
+    assert thinks(trip.on_scene(side_branch(5, [ocr("305-309 <-", "left", "left")])))
 
 
 def test_a_dead_end_is_turned_back_from_at_its_wall_not_metres_short(minilm: CachedEmbedder) -> None:

@@ -48,7 +48,7 @@ from iros.shared.messages import (
     ThinkRequest,
 )
 from iros.shared.signs import goal_behind
-from iros.shared.text import parse_room
+from iros.shared.text import Room, parse_room
 
 # What a Condition-to-Action table may map conditions to (the paper's action set + Idle).
 TABLE_ACTIONS = frozenset(
@@ -131,13 +131,15 @@ class _Turnover:
 
 @dataclass(frozen=True)
 class _Settled:
-    """System Two's Forward at a junction with no sign in sight or memory: the answer its
-    later turnovers take while the robot crosses it (matcher.settle_signless_junctions)."""
+    """System Two's Forward at a junction: the answer its later turnovers take while the robot
+    crosses it, as long as they show no sign line System Two was not shown
+    (matcher.settle_signless_junctions, matcher.settle_unchanged_signs)."""
 
     answer: Decision
     junction: Junction
     leg: int
     plates: frozenset[str]  # room ids of the plates System Two was shown
+    signs: frozenset[tuple[str, ...]] = frozenset()  # the sign lines it was shown (_sign_keys)
 
 
 @dataclass(frozen=True)
@@ -184,6 +186,25 @@ def _way(action: Action) -> str:
 def _sign_lines(texts: list[OcrText]) -> bool:
     """Whether any text reads as a sign line: an arrow, or a room range whose arrow was lost."""
     return any((r := grammar.read(t.text)).arrow is not None or r.ranges for t in texts)
+
+
+def _sign_keys(texts: list[OcrText], goal: Room | None) -> frozenset[tuple[str, ...]]:
+    """What the sign lines among ``texts`` say of the goal's way, as (range or room, arrow):
+    only lines with an arrow whose range holds the goal or that name it (any line with an
+    arrow when the goal is not a room number). The same line read again, on another key frame
+    or in OCR's other spelling of its arrow ('(-' for '<-'), is the same pair."""
+    out: set[tuple[str, ...]] = set()
+    for t in texts:
+        r = grammar.read(t.text)
+        if r.arrow is None:
+            continue
+        spans = [s for s in r.ranges if goal is None or s.holds(goal)]
+        rooms = [m for m in r.rooms if goal is None or m.same_room(goal)]
+        out.update((str(s.low), str(s.high), r.arrow) for s in spans)
+        out.update((str(m), r.arrow) for m in rooms)
+        if goal is None and not spans and not rooms:
+            out.add((r.text, r.arrow))
+    return frozenset(out)
 
 
 def _plate_rooms(texts: list[OcrText]) -> frozenset[str]:
@@ -581,8 +602,9 @@ class Trip:
         return Action(kind=ActionKind.FORWARD), why[:2048]
 
     def _settle(self, turnover: _Turnover, action: Action, decision: Decision) -> None:
-        """Remember System Two's Forward for a junction where no sign was in sight or memory,
-        and a turn it planned for when that side opens (Decision.then)."""
+        """Remember System Two's Forward for a junction (where no sign was in sight or memory,
+        or, with signs, an answer with no turn to follow), and a turn it planned for when that
+        side opens (Decision.then)."""
         self._settled = None
         self._plan = None
         then = decision.then
@@ -597,16 +619,21 @@ class Trip:
                 decision.model_copy(update={"action": action}), then, turnover.junction, self.memory.leg
             )
         shown = turnover.request.scene.texts  # with the signs the trip memory recalled
+        signed = _sign_lines(shown)
+        settles = (
+            self.settings.settle_unchanged_signs and then is None
+            if signed
+            else self.settings.settle_signless_junctions
+        )
         if (
-            self.settings.settle_signless_junctions
+            settles
             and decision.source != "timeout"
             and action.kind is ActionKind.FORWARD
             and turnover.junction is not None
-            and not _sign_lines(shown)
         ):
             self._settled = _Settled(
                 decision.model_copy(update={"action": action}), turnover.junction, self.memory.leg,
-                _plate_rooms(shown),
+                _plate_rooms(shown), _sign_keys(shown, parse_room(self.destination_text or "")),
             )  # fmt: skip
 
     def _planned(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
@@ -658,8 +685,9 @@ class Trip:
 
     def _settled_answer(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
         """System Two's Forward again for a turnover at the junction it settled: the same place
-        (junction memory), no turn since, Forward still matched, no sign now, no new plate; a
-        person who decided to go straight on does not stop again a metre further. None: ask."""
+        (junction memory), no turn since, Forward still matched, no sign line it was not shown
+        (in view or recalled), no new plate; a person who decided to go straight on does not
+        stop again a metre further. None: ask."""
         s = self._settled
         if s is None or self.pose is None or self.blocked_ahead or s.leg != self.memory.leg:
             return None
@@ -667,7 +695,10 @@ class Trip:
             return None
         if match is None or s.answer.action not in match.actions:
             return None
-        if _sign_lines(scene.texts) or self.memory.recalled_signs(scene) or self._goal_plate(scene):
+        if self._goal_plate(scene):
+            return None
+        goal = parse_room(self.destination_text or "")
+        if _sign_keys([*scene.texts, *self.memory.recalled_signs(scene)], goal) - s.signs:
             return None
         if _plate_rooms(scene.texts) - s.plates:
             return None

@@ -135,6 +135,13 @@ class MatcherSettings(Settings):
         "turn since, no new door plate, Forward still matched): its next turnovers take that answer "
         "again instead of stopping for another System Two latency each",
     )
+    settle_unchanged_signs: bool = Field(
+        default=True,
+        description="the same for a junction whose signs System Two read, when it answered "
+        "'Forward' with no turn to follow: its next turnovers take that answer again while they "
+        "show no sign line it was not shown (the same range or room with the same arrow, in view "
+        "or recalled by the trip memory); a line read anew, or another arrow, asks again",
+    )
     follow_planned_turns: bool = Field(
         default=False,
         description="System Two's Forward with a turn to follow (Decision.then: a sign asked for a "
