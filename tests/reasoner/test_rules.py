@@ -412,9 +412,11 @@ def test_a_range_written_high_to_low_is_a_misread_not_a_sign() -> None:
     assert rules.decide(goal, misread).reason.startswith("no sign for the goal")
 
 
-def test_a_signed_turn_waits_until_the_opening_is_beside_the_robot() -> None:
+def test_a_signed_turn_to_an_opening_just_ahead_is_the_turn() -> None:
     # the left branch is open to the side camera, but the front camera still sees its floor
-    # ahead on the left: drive up to it (keep the turn pending), then turn once it is beside
+    # ahead on the left: the turn itself (the executor's entry drives up to the branch's centre
+    # line on its side sensor: executor.turn_entry_m); a Forward left the turn to the next key
+    # frame, which on a loaded CPU came with the mouth behind (demo --load 0.66, run 2)
     sign = ocr("A301-A310 <-", camera="right")
     side_branch = [  # the corridor goes on; the left camera looks down a branch
         floor("front", "front", "distant", 0.3),
@@ -424,11 +426,11 @@ def test_a_signed_turn_waits_until_the_opening_is_beside_the_robot() -> None:
     beside = scene(side_branch, [sign])
     ahead = beside.model_copy(update={"spatial": [*beside.spatial, floor("front", "left", "immediate", 0.1)]})
     approaching = rules.decide(GOAL, ahead)
-    assert approaching.action == Action.parse("Forward") and approaching.pending == "left"
-    assert "still ahead" in approaching.reason
+    assert approaching.action == Action.parse("CCW(90)") and approaching.pending is None
+    assert "the turn drives up to it" in approaching.reason
     assert rules.decide(GOAL, beside).action == Action.parse("CCW(90)")
     remembered = rules.decide(GOAL, ahead.model_copy(update={"texts": []}), pending="left")
-    assert remembered.action == Action.parse("Forward") and remembered.pending == "left"
+    assert remembered.action == Action.parse("CCW(90)") and remembered.pending is None
     assert rules.decide(GOAL, beside.model_copy(update={"texts": []}), pending="left").action == Action.parse(
         "CCW(90)"
     )

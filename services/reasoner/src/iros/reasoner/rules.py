@@ -373,18 +373,19 @@ def decide(
                         pending=best,
                     )
                 if opening_ahead(scene.spatial, best):
+                    # The executor's turn drives up to the branch's centre line itself (its side
+                    # sensor, at 20 Hz: executor.turn_entry_m); a Forward left the turn to the
+                    # next key frame, which on a loaded CPU came with the mouth already behind.
                     return RuleDecision(
-                        action_for("forward"),
-                        f"{where} and points {best}; the opening is still ahead: drive up to it",
-                        pending=best,
+                        action_for(best, turn_degrees),
+                        f"{where} and points {best}; the opening is just ahead: the turn drives up to it",
                     )
             return RuleDecision(action_for(best, turn_degrees), f"{where} and points {best}")
         if pending is not None and pending in open_dirs:
             if opening_ahead(scene.spatial, pending) and ahead >= APPROACH_FLOOR:
                 return RuleDecision(
-                    action_for("forward"),
-                    f"the {pending} is opening, as the last sign said; still ahead: drive up to it",
-                    pending=pending,
+                    action_for(pending, turn_degrees),
+                    f"the {pending} is opening, as the last sign said; just ahead: the turn drives up to it",
                 )
             return RuleDecision(
                 action_for(pending, turn_degrees), f"the {pending} is open now, as the last sign said"
