@@ -118,3 +118,19 @@ def test_the_lead_ahead_scales_with_the_speed(door_ahead: float, lead_share: flo
     ok, offset = at_door(plate("left", door_ahead + 0.75), GEOMETRY, lead_share=lead_share)
     assert offset == pytest.approx(door_ahead, abs=0.02)
     assert ok is arrives
+
+
+def test_a_plate_on_a_side_arms_wall_is_no_door_beside_the_robot() -> None:
+    """textureless_b 106 s4: at a crossing the left camera read 106 on the far wall of the side
+    arm, 3 m to the left, with no side wall measured there (the mouth): by its size alone its
+    door was 0.8 m along the corridor, 'beside', and the robot stopped 4.7 m from the door. A
+    plate beside the robot hangs on this corridor's wall: one placed farther aside than
+    max_lateral_m (1.8 m) is not."""
+    arm = plate("left", 1.2, wall_m=3.0)  # its door 0.45 m ahead, but 3 m aside
+    ok, offset = at_door(arm, GEOMETRY, moving=False)
+    assert not ok and offset == pytest.approx(0.45, abs=0.02)
+    near = plate("left", 1.2, wall_m=1.0)  # the same place along, on this corridor's wall
+    assert at_door(near, GEOMETRY, moving=False)[0]
+    wide = plate("right", 0.5, wall_m=1.6)  # a 3 m corridor, the robot 0.1 m off its centre
+    assert at_door(wide, GEOMETRY, moving=False) == (False, pytest.approx(1.25, abs=0.02))
+    assert at_door(wide, GEOMETRY)[0]  # moving: within tolerance plus lead, and not too far aside

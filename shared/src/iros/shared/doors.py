@@ -26,6 +26,7 @@ class DoorGeometry:
     plate_side: Literal["right", "left", "none"] = "right"
     tolerance_m: float = 0.65
     lead_m: float = 0.6
+    max_lateral_m: float = 1.8  # a plate beside the robot farther aside is on another wall
 
 
 def door_geometry(settings: object) -> DoorGeometry | None:
@@ -42,6 +43,7 @@ def door_geometry(settings: object) -> DoorGeometry | None:
         plate_side=s.plate_side,  # type: ignore[attr-defined]
         tolerance_m=s.arrival_door_tolerance_m,  # type: ignore[attr-defined]
         lead_m=s.arrival_lead_m,  # type: ignore[attr-defined]
+        max_lateral_m=s.arrival_max_plate_lateral_m,  # type: ignore[attr-defined]
     )
 
 
@@ -55,6 +57,7 @@ WALL_AGREEMENT = 1.5
 class DoorPlacement:
     offset_m: float  # along the robot's heading, + ahead
     by_wall: bool  # placed by the plate's bearing and the side wall (a few cm), else by its size
+    lateral_m: float = 0.0  # to the camera's side: the side wall's distance, else by its size
 
 
 def door_placement(
@@ -79,18 +82,19 @@ def door_placement(
     height = max(y1 - y0, 1e-3)
     depth = geometry.plate_height_m / (height * 2.0 * tan_h / geometry.aspect)  # on the optical axis
     plate_s = depth * math.cos(bearing) / math.cos(to_right)
+    lateral = depth * math.sin(bearing) / math.cos(to_right)
     by_wall = False
     if wall_m is not None and math.radians(MIN_WALL_BEARING_DEG) < bearing < math.radians(
         180.0 - MIN_WALL_BEARING_DEG
     ):
         on_wall = wall_m / math.sin(bearing) * math.cos(to_right)  # the depth if it hangs on that wall
         if 1.0 / WALL_AGREEMENT <= depth / on_wall <= WALL_AGREEMENT:
-            plate_s, by_wall = wall_m / math.tan(bearing), True
+            plate_s, by_wall, lateral = wall_m / math.tan(bearing), True, wall_m
     if geometry.plate_side == "none":
-        return DoorPlacement(plate_s, by_wall)
+        return DoorPlacement(plate_s, by_wall, lateral)
     behind = (text.camera == "left") == (geometry.plate_side == "right")
     shift = -geometry.plate_door_offset_m if behind else geometry.plate_door_offset_m
-    return DoorPlacement(plate_s + shift, by_wall)
+    return DoorPlacement(plate_s + shift, by_wall, lateral)
 
 
 def _to_right(text: OcrText, geometry: DoorGeometry) -> float:
@@ -125,10 +129,15 @@ def at_door(
     answers a stopped robot (the matcher holds it through a turnover): no lead, or it would
     stop up to the lead short of the door. ``lead_share`` (0..1): the share of the lead ahead
     the robot will really drive (its speed over cruise speed: just after a turn it is slow,
-    and a full lead would stop it up to the lead short). ``wall_m``: as door_offset_m."""
-    offset = door_offset_m(text, geometry, wall_m)
-    if offset is None:
+    and a full lead would stop it up to the lead short). ``wall_m``: as door_offset_m. A plate
+    placed farther aside than ``max_lateral_m`` hangs on another wall (a side arm's, seen
+    through its mouth: textureless_b 106 s4 stopped 4.7 m short of the door): not beside."""
+    placed = door_placement(text, geometry, wall_m)
+    if placed is None:
         return False, None
+    offset = placed.offset_m
+    if placed.lateral_m > geometry.max_lateral_m:
+        return False, offset
     # The lead counts behind too, whole: a door just passed between two key frames (the side
     # camera still sees its plate) is a stop ~1 m late, where missing it would send the robot on.
     behind = geometry.tolerance_m + (geometry.lead_m if moving else 0.0)

@@ -60,6 +60,17 @@ class MatcherSettings(Settings):
     arrival_door_tolerance_m: float = Field(
         default=0.65, gt=0.0, le=3.0, description="how far along the corridor the door's centre may be"
     )
+    arrival_max_plate_lateral_m: float = Field(
+        default=1.8,
+        gt=0.0,
+        le=10.0,
+        description="a plate whose door is beside the robot hangs on this corridor's wall: one placed "
+        "farther to the side than this (by its bearing and size, where no side wall agrees) is on a "
+        "side arm's wall seen through its mouth, and no arrival. The size places a plate at 70-100 % "
+        "of its distance (the OCR box is taller than the plate's text): 1.8 m passes a plate on the "
+        "wall of a corridor up to ~3.5 m wide and refuses one 3 m aside (textureless_b 106 s4: read "
+        "at 2.2 m)",
+    )
     arrival_lead_m: float = Field(
         default=0.6,
         ge=0.0,
