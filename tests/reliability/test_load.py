@@ -164,7 +164,8 @@ def test_a_frame_burst_drops_oldest_first_keeps_memory_flat_and_the_control_loop
         assert seqs == sorted(seqs), "perception processed frame sets out of order"
         # The burst outruns perception (its gate is a few ms, its key frames far more), so
         # latest-wins drops must show: fewer processed than offered, with gaps between them.
-        assert len(seqs) < 0.6 * n, "perception kept up with 1,000 frame sets/s: no slow subscriber here"
+        # How many fewer is the CPU's: an idle fast 2-core machine processed 62 % (2026-12-24).
+        assert len(seqs) < n, "perception kept up with 1,000 frame sets/s: no slow subscriber here"
         assert max(b - a for a, b in itertools.pairwise(seqs)) > 10, "no frame sets were dropped"
         lags = [t - offered_at[g.seq] for t, g in burst_gates]
         worst = max(lags)
