@@ -176,9 +176,8 @@ def number_direction(
         trend = f"plates passed run {numbers[0]}..{numbers[-1]}"
         if ahead and "forward" in open_dirs and len(open_dirs) == 1:
             return "forward", f"{trend}, toward {room}: it is ahead"
-        if behind:
-            why = signs.goal_behind(passed, room, placed)
-            return "back", why or f"{trend}, away from {room}: it is behind"
+        if behind:  # signs.goal_behind's verdict and words, from the run computed here
+            return "back", f"{trend}, away from {room}: it is behind"
     arms = plates_by_direction(texts, room, passed, door)
     gaps = {d: min(abs(r.number - target) for r in rs) for d, rs in arms.items() if d in open_dirs}
     if len(open_dirs) >= 2 and gaps:
