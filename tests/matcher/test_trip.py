@@ -22,6 +22,7 @@ from tests.matcher.scenes import (
     BACK,
     FORWARD,
     LEFT,
+    RIGHT,
     TURNS,
     corridor,
     dead_end,
@@ -582,3 +583,72 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     assert planned_then_at_the_mouth(planning, [ocr("305-309 ->", "front", "front")])
     # without the setting System Two is asked as before
     assert planned_then_at_the_mouth(SETTINGS.model_copy(update={"follow_planned_turns": False}), sign)
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_system_one_does_not_turn_against_what_the_trip_knows(minilm: CachedEmbedder, on: bool) -> None:
+    """textureless_a 207 s5: a T's board said right ('206-207 ->'), System Two answered Forward
+    (the right not open yet), and the table's lone 'opening on the left' row turned left; at the
+    T's mouth a second lone left sent the robot back down the corridor it came by (3 walks, out
+    of time). With matcher.system_one_turns_follow_memory, System One's lone turn against System
+    Two's sign turn is Forward, and one into a way taken from this junction asks System Two;
+    without it, both turns are taken as before."""
+    settings = SETTINGS.model_copy(update={"system_one_turns_follow_memory": on})
+    trip, request = started(minilm, settings)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, y: float, yaw: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=y, yaw=yaw)))
+
+    at(-8.0, 0.0, 0.0, 1.0)  # the trip began down the corridor: the way behind was driven
+    at(-2.0, 0.0, 0.0, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1, [ocr("301-310 ->", "front", "front")])))
+    plan = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="not open yet", then=RIGHT)
+    trip.on_think_reply(think.request.request_id, plan, None, None)
+    at(-1.5, 0.0, 0.0, 3.0)
+    effects = trip.on_scene(left_corner(2))  # System One: the left opens, nothing else matched
+    assert thinks(effects) == []
+    (decision,) = decisions(effects)
+    if on:
+        assert decision.action == FORWARD and "turn right" in decision.reason and "scene 1" in decision.reason
+    else:
+        assert decision.action == LEFT
+    # the turn it does take (System Two's own answer here), then a lone left at the junction's
+    # mouth: that is back down the corridor the robot came by
+    at(-1.0, 0.0, 0.0, 4.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(3)))
+    turn = Decision(seq=3, stamp=4.0, action=LEFT, source="system2", reason="left")
+    trip.on_think_reply(think.request.request_id, turn, None, None)
+    at(-1.0, 0.0, 0.8, 5.0, "CCW")
+    at(-1.0, 1.0, 1.57, 6.0)
+    effects = trip.on_scene(left_corner(4))
+    if on:
+        assert thinks(effects) and decisions(effects) == []
+        (hold,) = [e.decision for e in effects if isinstance(e, PublishDecision)]
+        assert hold.turnover and "the left was taken from here before" in hold.reason
+    else:
+        assert thinks(effects) == [] and decisions(effects)[0].action == LEFT
+
+
+def test_sign_fragments_and_misreads_are_no_new_plates_at_a_settled_junction(minilm: CachedEmbedder) -> None:
+    """office A310 s5 asked System Two three times at one junction a metre apart: each key frame
+    read 'new plates' that were a sign line's fragments high in the image ('01-A302' of
+    'A301-A302 ->') or numbers no neighbour of the goal's ('4385'). Only a plate at eye height
+    that could be the goal's neighbour is new evidence."""
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=0.0, yaw=0.0)))
+
+    at(-1.0, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1)))
+    answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="no sign; goes on ahead")
+    trip.on_think_reply(think.request.request_id, answer, None, None)
+    at(-0.5, 3.0)
+    fragment = OcrText(text="01-302", camera="right", box=(0.2, 0.02, 0.3, 0.1), confidence=0.8)
+    misread = OcrText(text="4385", camera="left", box=(0.5, 0.4, 0.55, 0.46), confidence=0.8)
+    effects = trip.on_scene(side_branch(2, [fragment, misread]))
+    assert thinks(effects) == [] and decisions(effects)[0].action == FORWARD
+    at(0.0, 4.0)
+    assert thinks(trip.on_scene(side_branch(3, [plate("left", 2.0, text="304")])))  # a neighbour: asked

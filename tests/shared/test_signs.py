@@ -37,6 +37,13 @@ GLASS = [
 ]
 
 
+CROSSWISE = [
+    text("302-321<", "right", (0.18, 0.0, 0.37, 0.15)),
+    text("301->", "right", (0.21, 0.07, 0.35, 0.2)),
+    text("Exit->", "right", (0.22, 0.16, 0.34, 0.27)),
+]
+
+
 def test_boards_group_stacked_lines_of_one_camera() -> None:
     assert sorted(sorted(b) for b in boards(GLASS)) == [[0, 1, 2], [3], [4, 5]]
 
@@ -51,6 +58,11 @@ def test_boards_group_stacked_lines_of_one_camera() -> None:
     # only one end of the range passed: the line lists rooms ahead too, the board is the robot's
     ([text("501-509->", "right", (0.15, 0.08, 0.33, 0.23)), text("511 ^", "right", (0.15, 0.0, 0.33, 0.1))],
      ["501", "502"], set()),
+    # glass s5, 301 misread as '3017': the board across from the left branch's mouth sends rooms
+    # left and right and none ahead, on a side wall: the end wall of that branch's traffic
+    (CROSSWISE, [], {0, 1, 2}),
+    ([t.model_copy(update={"camera": "front"}) for t in CROSSWISE], [], set()),  # facing the robot
+    ([*CROSSWISE, text("303-320 ^", "right", (0.2, 0.25, 0.36, 0.3))], [], set()),  # a way on ahead
     # a door plate passed is no board, even with its name under it
     ([text("301", "right", (0.4, 0.4, 0.5, 0.45)), text("OFFICE", "right", (0.4, 0.46, 0.5, 0.5))],
      ["301"], set()),

@@ -8,6 +8,10 @@ Two cues a person uses without thinking about them:
   sign never lists the rooms behind the reader. So a board (the lines of one sign, stacked in
   one camera's image) with a line naming only rooms already passed on this corridor is for
   someone else, and none of its lines is evidence (not even "the goal is not that way").
+  Without a plate passed, its arrows give it away where it hangs on a side wall across from a
+  side corridor's mouth (the wall those coming out of it face): it sends rooms left and right
+  and none straight on, though this corridor goes on (glass 306 s5, office A308 s4 turned
+  into the side corridor on its '302-321 <', meant for those coming out of it).
 - **A room number that cannot be on the goal's floor.** Door numbers are compared with the
   goal's only when they could be its neighbours: as many digits, the same floor digit, the
   same building part and wing letter where both have one. Anything else is another floor, or
@@ -82,16 +86,24 @@ def names_only_passed(text: str, passed: Sequence[grammar.Room]) -> bool:
     return all(was_passed(r) for r in ends)
 
 
+def crosswise(camera: str, lines: Sequence[grammar.Reading]) -> bool:
+    """A board on a side wall (a side camera's) whose lines send rooms left and right and none
+    ahead: the end wall of a side corridor's traffic, hung across from that corridor's mouth
+    (module doc). A traveller passing along the wall would be told of no way on."""
+    arrows = {r.arrow for r in lines if r.kind == "sign"}
+    return camera in ("left", "right") and {"left", "right"} <= arrows and "forward" not in arrows
+
+
 def other_traffic(texts: Sequence[OcrText], passed: Sequence[grammar.Room]) -> set[int]:
     """Indices of the texts on boards meant for traffic from another way (module doc)."""
-    if not passed:
-        return set()
     out: set[int] = set()
     for board in boards(texts):
         lines = [grammar.read(texts[i].text) for i in board]
         if not any(r.kind == "sign" for r in lines):
             continue  # a door plate (or a plate and its name) is no board
-        if any(names_only_passed(texts[i].text, passed) for i in board):
+        if any(names_only_passed(texts[i].text, passed) for i in board) or crosswise(
+            texts[board[0]].camera, lines
+        ):
             out.update(board)
     return out
 

@@ -28,8 +28,8 @@ from iros.matcher.arrival import destination_from_goal
 from iros.matcher.decide import IDLE, Verdict, system_one
 from iros.matcher.embedding import TextEmbedder
 from iros.matcher.matching import CompiledTable, MatchResult, compile_table
-from iros.matcher.memory import Junction, JunctionMemory, TripMemory
-from iros.shared import openings
+from iros.matcher.memory import Junction, JunctionMemory, TripMemory, relative_way
+from iros.shared import openings, signs
 from iros.shared import text as grammar
 from iros.shared.config import MatcherSettings
 from iros.shared.doors import door_geometry
@@ -207,9 +207,18 @@ def _sign_keys(texts: list[OcrText], goal: Room | None) -> frozenset[tuple[str, 
     return frozenset(out)
 
 
-def _plate_rooms(texts: list[OcrText]) -> frozenset[str]:
-    readings = [grammar.read(t.text) for t in texts]
-    return frozenset(str(room) for r in readings if r.kind == "plate" for room in r.rooms)
+def _plate_rooms(texts: list[OcrText], goal: Room | None) -> frozenset[str]:
+    """The door plates among ``texts`` that could tell System Two something of the goal: read
+    at eye height (not a sign line's fragment, '01-A302' of 'A301-A302 ->') and, for a room
+    number goal, a possible neighbour of it (iros.shared.signs.comparable: not OCR's '4385').
+    office A310 s5 asked three times at one junction a metre apart for such 'new plates'."""
+    out: set[str] = set()
+    for t in texts:
+        r = grammar.read(t.text)
+        if r.kind != "plate" or not signs.at_eye_height(t):
+            continue
+        out.update(str(room) for room in r.rooms if goal is None or signs.comparable(room, goal))
+    return frozenset(out)
 
 
 def answer_for_held(answer: Decision, scene: SceneDescription) -> Decision:
@@ -260,6 +269,7 @@ class Trip:
         self._numbers_leg = -1  # the leg on which the plates passed last asked System Two
         self._settled: _Settled | None = None
         self._plan: _Plan | None = None
+        self._sign_turn: _Plan | None = None  # the same, kept whatever follow_planned_turns says
         self._plan_ended = False  # told to System Two with the next turnover
 
     def _new_memory(self) -> TripMemory:
@@ -324,6 +334,7 @@ class Trip:
         self._numbers_leg = -1
         self._settled = None
         self._plan = None
+        self._sign_turn = None
         self._plan_ended = False
         self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
         return [self._request_table()]
@@ -440,6 +451,10 @@ class Trip:
         behind = self._numbers_behind(verdict.action)
         if behind is not None:
             return self._turnover(scene, f"{verdict.reason}, but {behind}", verdict.match)
+        if verdict.source != "arrival" and verdict.match is not None:
+            against = self._turn_against_memory(scene, verdict.action, verdict.reason, verdict.match)
+            if against is not None:
+                return against
         action, reason = self._up_to_the_wall(verdict.action, verdict.reason)
         return self._final(
             Decision(
@@ -607,18 +622,21 @@ class Trip:
         side opens (Decision.then)."""
         self._settled = None
         self._plan = None
+        self._sign_turn = None
         then = decision.then
         if (
-            self.settings.follow_planned_turns
-            and then is not None
+            then is not None
             and action.kind is ActionKind.FORWARD
             and then.kind in (ActionKind.CW, ActionKind.CCW)
             and turnover.junction is not None
         ):
-            self._plan = _Plan(
+            self._sign_turn = _Plan(
                 decision.model_copy(update={"action": action}), then, turnover.junction, self.memory.leg
             )
+            if self.settings.follow_planned_turns:
+                self._plan = self._sign_turn
         shown = turnover.request.scene.texts  # with the signs the trip memory recalled
+        goal = parse_room(self.destination_text or "")
         signed = _sign_lines(shown)
         settles = (
             self.settings.settle_unchanged_signs and then is None
@@ -633,7 +651,7 @@ class Trip:
         ):
             self._settled = _Settled(
                 decision.model_copy(update={"action": action}), turnover.junction, self.memory.leg,
-                _plate_rooms(shown), _sign_keys(shown, parse_room(self.destination_text or "")),
+                _plate_rooms(shown, goal), _sign_keys(shown, goal),
             )  # fmt: skip
 
     def _planned(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
@@ -664,6 +682,37 @@ class Trip:
         return _remembered(
             p.answer, scene, match, reason, action=action, then=None if action == p.then else p.then
         )
+
+    def _turn_against_memory(
+        self, scene: SceneDescription, action: Action, why: str, match: MatchResult
+    ) -> list[Effect] | None:
+        """System One's lone turn (one row matched, no turnover) where the trip knows better
+        (matcher.system_one_turns_follow_memory): at the junction where System Two answered
+        Forward with the other turn to follow (a sign's), Forward on to it, System Two's answer
+        again; into a way already taken from this junction (the way the robot came by, or a
+        branch that led back here), a turnover, so System Two hears it. textureless_a 207 s5:
+        a T's board said right, the table's "opening on the left" row turned left, and a second
+        lone left at the T's mouth sent the robot back down the corridor it came by. None: the
+        turn stands."""
+        if (
+            not self.settings.system_one_turns_follow_memory
+            or action.kind not in (ActionKind.CW, ActionKind.CCW)
+            or self.pose is None
+        ):
+            return None
+        here = self.junctions.near(self.pose)
+        p = self._sign_turn
+        same_place = p is not None and p.leg == self.memory.leg and here is p.junction
+        if p is not None and same_place and p.then.kind is not action.kind:
+            reason = (
+                f"{why}, but System Two answered at scene {p.answer.seq} to go on and turn "
+                f"{_way(p.then)}: on up to it ({p.answer.reason})"
+            )
+            return self._final(_remembered(p.answer, scene, match, reason))
+        way = _way(action)
+        if here is not None and any(relative_way(h, self.pose.yaw) == way for h in here.taken):
+            return self._turnover(scene, f"{why}, but the {way} was taken from here before", match)
+        return None
 
     def _goal_plate(self, scene: SceneDescription) -> bool:
         """The goal's door plate is read in the scene (where it is, System Two decides)."""
@@ -700,7 +749,7 @@ class Trip:
         goal = parse_room(self.destination_text or "")
         if _sign_keys([*scene.texts, *self.memory.recalled_signs(scene)], goal) - s.signs:
             return None
-        if _plate_rooms(scene.texts) - s.plates:
+        if _plate_rooms(scene.texts, goal) - s.plates:
             return None
         reason = (
             f"the junction System Two answered at scene {s.answer.seq}, no sign or new plate since: "

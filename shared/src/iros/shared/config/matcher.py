@@ -153,6 +153,14 @@ class MatcherSettings(Settings):
         "show no sign line it was not shown (the same range or room with the same arrow, in view "
         "or recalled by the trip memory); a line read anew, or another arrow, asks again",
     )
+    system_one_turns_follow_memory: bool = Field(
+        default=True,
+        description="System One's turn on one matched row (no turnover) is not taken where the trip "
+        "knows better: at the junction where System Two answered Forward with the other turn to "
+        "follow (a sign's) the robot goes on Forward, System Two's answer again; into a way already "
+        "taken from that junction (junction memory: the way it came by, a branch that led back) it "
+        "asks System Two instead (a turnover that hears the ways taken)",
+    )
     follow_planned_turns: bool = Field(
         default=False,
         description="System Two's Forward with a turn to follow (Decision.then: a sign asked for a "
