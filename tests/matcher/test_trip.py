@@ -318,12 +318,15 @@ def test_arrival_lead_follows_the_odometry_speed(minilm: CachedEmbedder) -> None
         assert any(d.source == "arrival" for d in found) is arrives, speed
 
 
-def test_the_goals_door_placed_once_is_arrived_at_by_odometry(minilm: CachedEmbedder) -> None:
+def test_the_goals_door_placed_by_its_plate_is_arrived_at_by_odometry(minilm: CachedEmbedder) -> None:
     """A plate on the right wall hangs behind its door (as one faces it): the side camera loses
     it ~0.5 m before the door, and the next key frame has the door beside the robot with no
-    plate in view (signless crossing: the robot drove past its door). Placed once by the side
-    wall, the door is arrived at by the executor's odometry; a turn forgets it."""
+    plate in view (signless crossing: the robot drove past its door). Placed by the side wall on
+    two key frames that agree, the door is arrived at by the executor's odometry; a turn forgets
+    it, and so does one read alone (textureless_b 105 s5: a sign line's fragment '105' on a wall
+    farther on, placed as if a plate, stopped the robot 3.3 m short)."""
     door = plate("right", 0.55)  # door 1.3 m ahead, placed by the right wall (1.0 m)
+    earlier = plate("right", 1.15)  # the same door from 0.6 m before
 
     def drive(trip: Trip, x: float, stamp: float) -> None:
         pose = Pose2D(x=x, y=0.0, yaw=0.0)
@@ -331,21 +334,32 @@ def test_the_goals_door_placed_once_is_arrived_at_by_odometry(minilm: CachedEmbe
             ExecutorState(stamp=stamp, state="Forward", pose=pose, wall_left_m=1.0, wall_right_m=1.0)
         )
 
-    trip, request = started(minilm)
-    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
-    drive(trip, 0.0, 2.0)
-    (first,) = decisions(trip.on_scene(scene(3, corridor().spatial, [door])))
-    assert first.source == "system1" and first.action == FORWARD  # 1.3 m ahead: not yet
-    drive(trip, 0.6, 3.0)
-    (still,) = decisions(trip.on_scene(corridor(4)))  # the plate out of view; the door 0.7 m ahead
-    assert still.source == "system1"
-    drive(trip, 1.2, 4.0)
-    (arrived,) = decisions(trip.on_scene(corridor(5)))
+    def past_the_plate(reads: list) -> list[Decision]:
+        trip, request = started(minilm)
+        trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+        for i, (x, text) in enumerate(reads):
+            drive(trip, x, 1.5 + i * 0.2)
+            (seen,) = decisions(trip.on_scene(scene(2 + i, corridor().spatial, [text])))
+            assert seen.source == "system1" and seen.action == FORWARD  # 1.3 m ahead: not yet
+        drive(trip, 0.6, 3.0)
+        (still,) = decisions(trip.on_scene(corridor(4)))  # the plate out of view; the door 0.7 m ahead
+        assert still.source == "system1"
+        drive(trip, 1.2, 4.0)
+        return decisions(trip.on_scene(corridor(5)))
+
+    (arrived,) = past_the_plate([(-0.6, earlier), (0.0, door)])
     assert arrived.source == "arrival" and arrived.action.kind is ActionKind.IDLE
     assert "odometry" in arrived.reason and "+0.10 m" in arrived.reason
+    (alone,) = past_the_plate([(0.0, door)])
+    assert alone.source == "system1"
+    far_apart = plate("right", 0.55 + 0.6 + 1.5)  # 1.5 m off the other read: not one door
+    (apart,) = past_the_plate([(-0.6, far_apart), (0.0, door)])
+    assert apart.source == "system1"
     # the same, but a turn between: another corridor, the door is not beside the robot there
     trip, request = started(minilm)
     trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    drive(trip, -0.6, 1.5)
+    trip.on_scene(scene(2, corridor().spatial, [earlier]))
     drive(trip, 0.0, 2.0)
     trip.on_scene(scene(3, corridor().spatial, [door]))
     trip.on_executor_state(ExecutorState(stamp=3.0, state="CW", pose=Pose2D(x=0.0, y=0.0, yaw=0.0)))
@@ -652,3 +666,31 @@ def test_sign_fragments_and_misreads_are_no_new_plates_at_a_settled_junction(min
     assert thinks(effects) == [] and decisions(effects)[0].action == FORWARD
     at(0.0, 4.0)
     assert thinks(trip.on_scene(side_branch(3, [plate("left", 2.0, text="304")])))  # a neighbour: asked
+
+
+def test_on_up_to_the_end_is_driven_without_asking_again_while_the_range_is_clear(
+    minilm: CachedEmbedder,
+) -> None:
+    """textureless_a 205 s6: walking back to the trip's dead end, no row matched on each key frame
+    and System Two answered "the range ahead is clear: on up to the end" six times, half a metre
+    apart, 20 s each. Settled, the robot drives on while the executor's range ahead is clearer
+    than matcher.dead_end_approach_m; at the wall (or with no range known) it asks again."""
+    trip, request = started(minilm)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, stamp: float, ahead: float | None, state: str = "Forward") -> None:
+        pose = Pose2D(x=x, y=0.0, yaw=0.0)
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=pose, range_ahead_m=ahead))
+
+    at(-8.0, 1.5, 5.0)
+    at(-1.0, 2.0, 4.0, "Hold")
+    (think,) = thinks(trip.on_scene(dead_end(1)))  # no row matched: a turnover
+    answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="on up to the end")
+    trip.on_think_reply(think.request.request_id, answer, None, None)
+    at(-0.5, 3.0, 3.5)
+    effects = trip.on_scene(dead_end(2))
+    assert thinks(effects) == []
+    (again,) = decisions(effects)
+    assert again.action == FORWARD and "answered at scene 1" in again.reason
+    at(1.0, 4.0, 0.9)  # the wall within dead_end_approach_m: System Two decides the turn
+    assert thinks(trip.on_scene(dead_end(3)))

@@ -120,6 +120,15 @@ def test_decide_turns_back_when_the_plates_passed_run_away_from_the_goal() -> No
     assert rules.decide(GOAL, placed).action == BACK
     read = corridor.model_copy(update={"notes": [PLATES_NOTE + "220, 222"]})  # not placed
     assert rules.decide(GOAL, read).action == FORWARD
+    # textureless_a 205 s6: a board for this traveller lists the goal's range (its arrow unread):
+    # a sign never lists the rooms behind its reader, so the run says nothing of "behind"
+    for line in ("210-220", "210-220 ↑"):
+        listed = placed.model_copy(update={"texts": [ocr(line, camera="right", box=(0.1, 0.05, 0.3, 0.2))]})
+        assert rules.decide(GOAL, listed).action == FORWARD, line
+    # ... but not another traffic's board (on the left wall) or a range that misses the goal
+    for camera, line in (("left", "210-220"), ("right", "201-209")):
+        other = placed.model_copy(update={"texts": [ocr(line, camera=camera, box=(0.1, 0.05, 0.3, 0.2))]})
+        assert rules.decide(GOAL, other).action == BACK, (camera, line)
 
 
 # residential seed 0 in `iros eval` (goal 510): what OCR made of the junction's signs, in view

@@ -32,7 +32,8 @@ READINGS = [
     ("301-305", "sign", [], ["301-305"], None),  # a range lists rooms: never a door plate
     ("381-303 ->", "text", [], [], "right"),  # descending ends: a misread, neither range nor room
     # rapidocr's misreads of sign lines in `iros eval` (residential, glass): never door plates
-    ("503-517-2", "sign", [], ["503-517"], None),  # the arrow '->' read as '-2'
+    ("503-517-2", "sign", [], ["503-517"], "right"),  # the arrow "->" read as "-2": still right
+    ("503-517-7", "sign", [], ["503-517"], None),  # another tail: the range, no direction
     ("503-5172", "sign", [], ["503-517"], None),  # ... as a digit on the high end ('<-' too)
     # '305-332 ↑' read '305-3321': the '1' is its arrow, but a direction only guessed from a
     # digit sent the demo past its turn when the goal's own line ('304-306 <-') went unread

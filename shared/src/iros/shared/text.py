@@ -170,7 +170,9 @@ def split_arrow(text: str) -> tuple[str, Direction | None]:
 
 _ID = r"[A-Z]{0,2}\d{1,5}[A-Z]?"
 # A range may carry a tail OCR made of its arrow ('503-517-2' for '503-517 ->'): the tail is
-# dropped, the range kept (without a direction).
+# dropped, the range kept; '-2' is the drawn '->' (every time in docs/ocr_read_distance.json's
+# reads, 6 of 6, and in `iros eval` traces: '208-224-2' of '208-224 ->'), other tails say nothing.
+ARROW_TAILS: dict[str, Direction] = {"-2": "right"}
 _RANGE = re.compile(rf"(?<![A-Z0-9-])({_ID})\s?(?:-|\bTO\b)\s?({_ID})(-\d{{1,2}})?(?![A-Z0-9-])")
 _COMPOUND = re.compile(
     r"(?<![A-Z0-9-])([A-Z]?\d{1,3}|[A-Z]\d{0,3})(?:-|\s)([A-Z]?)(\d{2,4})([A-Z]?)(?![A-Z0-9-])"
@@ -199,6 +201,7 @@ def read(text: str) -> Reading:
     body, arrow = split_arrow(normalise(text))
     rooms: list[Room] = []
     ranges: list[RoomRange] = []
+    tails: list[Direction] = []
 
     def take_range(m: re.Match[str]) -> str:
         a, b = _PART.match(m[1]), _PART.match(m[2])
@@ -213,6 +216,8 @@ def read(text: str) -> Reading:
             low, high = _room(a[1], a[2], a[3]), _room(b[1] or a[1], high_digits, b[3])
             if low.number < high.number:
                 ranges.append(RoomRange(low, high))
+                if m[3] in ARROW_TAILS:
+                    tails.append(ARROW_TAILS[m[3]])
             # ends that descend are a misread ('381-303' of '301-303'): neither range nor room
             return " "
         if m[3]:
@@ -243,6 +248,8 @@ def read(text: str) -> Reading:
 
     body = _SINGLE.sub(take_single, body)
     words = [w for w in re.findall(r"[A-Z]+", body)]
+    if arrow is None and tails:
+        arrow = tails[0]
     if arrow is None and (rooms or ranges):
         found = _ARROW_WORD.search(body)
         if found is not None:

@@ -150,6 +150,7 @@ class _GoalDoor:
     y: float
     leg: int
     seq: int
+    reads: int = 1  # key frames whose placements agreed (matcher.remembered_door_agreement_m)
 
 
 @dataclass(frozen=True)
@@ -580,12 +581,18 @@ class Trip:
         heading = (math.cos(pose.yaw), math.sin(pose.yaw))
         placed = verdict.arrival.door_ahead_m
         if placed is not None:
-            self._goal_door = _GoalDoor(
-                pose.x + placed * heading[0], pose.y + placed * heading[1], self.memory.leg, scene.seq
+            x, y = pose.x + placed * heading[0], pose.y + placed * heading[1]
+            g = self._goal_door
+            agrees = (
+                g is not None
+                and g.leg == self.memory.leg
+                and math.hypot(g.x - x, g.y - y) <= self.settings.remembered_door_agreement_m
             )
+            reads = g.reads + 1 if agrees and g is not None else 1
+            self._goal_door = _GoalDoor(x, y, self.memory.leg, scene.seq, reads)
             return verdict  # the plate in view decides: check_arrival said not yet
         g = self._goal_door
-        if g is None or g.leg != self.memory.leg:
+        if g is None or g.leg != self.memory.leg or g.reads < self.settings.remembered_door_reads:
             return verdict
         along = (g.x - pose.x) * heading[0] + (g.y - pose.y) * heading[1]
         behind = door.tolerance_m + door.lead_m
@@ -734,16 +741,22 @@ class Trip:
 
     def _settled_answer(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
         """System Two's Forward again for a turnover at the junction it settled: the same place
-        (junction memory), no turn since, Forward still matched, no sign line it was not shown
-        (in view or recalled), no new plate; a person who decided to go straight on does not
-        stop again a metre further. None: ask."""
+        (junction memory), no turn since, Forward still matched (or nothing matched, with the
+        range ahead clear: "on up to the end before turning back" took six 20 s answers half a
+        metre apart in textureless_a 205 s6), no sign line it was not shown (in view or
+        recalled), no new plate; a person who decided to go straight on does not stop again a
+        metre further. None: ask."""
         s = self._settled
         if s is None or self.pose is None or self.blocked_ahead or s.leg != self.memory.leg:
             return None
         if self.junctions.near(self.pose) is not s.junction:
             return None
-        if match is None or s.answer.action not in match.actions:
+        if match is None:
             return None
+        if match.actions and s.answer.action not in match.actions:
+            return None
+        if not match.actions and not self._clear_ahead():
+            return None  # nothing matched (a dead end's approach): on only while the range is clear
         if self._goal_plate(scene):
             return None
         goal = parse_room(self.destination_text or "")
@@ -756,6 +769,12 @@ class Trip:
             f"{s.answer.reason}"
         )
         return _remembered(s.answer, scene, match, reason)
+
+    def _clear_ahead(self) -> bool:
+        """The executor's range straight ahead is farther than matcher.dead_end_approach_m (where a
+        dead end is turned back from); unknown counts as not clear."""
+        limit = self.settings.dead_end_approach_m
+        return self.range_ahead_m is not None and self.range_ahead_m > (limit if limit is not None else 1.0)
 
     def _request_table(self) -> RequestTable:
         assert self.goal is not None

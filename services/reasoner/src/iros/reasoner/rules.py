@@ -157,6 +157,7 @@ def number_direction(
     open_dirs: Sequence[Direction],
     door: DoorGeometry | None = None,
     placed: Sequence[float | None] = (),
+    run: bool = True,
 ) -> tuple[Direction, str] | None:
     """Which way the goal's number lies when no sign lists it, from door numbers alone.
 
@@ -166,9 +167,9 @@ def number_direction(
     junction, the first plate of each open arm says which arm's numbers are nearest the goal
     (arms by bearing with the camera geometry ``door``); arms read below and above the goal
     leave the one open arm not read. Returns None when the numbers do not tell (no plates, or a
-    tie)."""
+    tie). ``run=False``: the arms alone (a sign says the goal is not behind)."""
     target = room.number
-    numbers, rising = signs.plate_run(passed, room, placed)
+    numbers, rising = signs.plate_run(passed, room, placed) if run else ([], None)
     if rising is not None:
         low, high = min(numbers), max(numbers)
         ahead = target > high if rising else target < low
@@ -280,6 +281,22 @@ def faces_traveller(text: OcrText, sign_cameras: Sequence[str] = SIGN_CAMERAS) -
     """A sign read by one of ``sign_cameras`` that is not on the left wall of the front view
     (there it faces the traffic coming the other way, as a left camera's sign does)."""
     return text.camera in sign_cameras and not (text.camera == "front" and text.side == "left")
+
+
+def _range_listing(
+    texts: Sequence[OcrText], room: Room, others: set[int], sign_cameras: Sequence[str]
+) -> OcrText | None:
+    """A sign line on this traveller's boards (in view and not another traffic's, or recalled)
+    whose range or rooms hold ``room``, with or without a readable arrow."""
+    for i, text in enumerate(texts):
+        if i in others or not faces_traveller(text, sign_cameras):
+            continue
+        reading = text_grammar.read(text.text)
+        if reading.kind != "sign":
+            continue
+        if any(r.holds(room) for r in reading.ranges) or any(m.same_room(room) for m in reading.rooms):
+            return text
+    return None
 
 
 def _once_per_line(read: Iterable[tuple[float, Sign]]) -> list[tuple[float, Sign]]:
@@ -408,6 +425,16 @@ def decide(
         by_number = number_direction(
             room, scene.texts, passed, open_dirs, door, [at for _, at in placed_plates]
         )
+        if by_number is not None and by_number[0] == "back":
+            listing = _range_listing(scene.texts, room, others, sign_cameras)
+            if listing is not None:
+                # A junction's sign lists the rooms of its branches, never those behind its
+                # reader: the goal's range on this traveller's board (its arrow unread) outweighs
+                # two plates across the corridor (textureless_a 205 s6: 204 right, 203 left, each
+                # side numbered on its own, turned back under '205-227 ^').
+                by_number = number_direction(
+                    room, scene.texts, passed, open_dirs, door, [at for _, at in placed_plates], run=False
+                )
         if by_number is not None and by_number[0] not in again:
             way, why = by_number
             return RuleDecision(action_for(way, turn_degrees), why)

@@ -60,6 +60,23 @@ class MatcherSettings(Settings):
     arrival_door_tolerance_m: float = Field(
         default=0.65, gt=0.0, le=3.0, description="how far along the corridor the door's centre may be"
     )
+    remembered_door_reads: int = Field(
+        default=2,
+        ge=1,
+        le=10,
+        description="the goal's door placed by its plate is arrived at by odometry (after the plate "
+        "left the side camera's view) only once this many key frames placed it within "
+        "remembered_door_agreement_m of each other: one read can be a sign line's fragment ('105' of "
+        "'105-120 ->' on a wall farther on, placed as if a plate: textureless_b 105 s5 stopped 3.3 m "
+        "short), a plate is read on every key frame that passes it",
+    )
+    remembered_door_agreement_m: float = Field(
+        default=1.0,
+        gt=0.0,
+        le=5.0,
+        description="placements of the goal's door this close are one door (key frames place it "
+        "0.3 m apart: the pose is the latest executor/state's, ahead of the capture)",
+    )
     arrival_max_plate_lateral_m: float = Field(
         default=1.8,
         gt=0.0,
