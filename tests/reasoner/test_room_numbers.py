@@ -178,6 +178,25 @@ def test_the_other_traffic_board_is_no_evidence() -> None:
     assert rules.decide(goal, unknown).action != FORWARD
 
 
+def test_the_board_across_a_side_corridor_is_no_evidence_without_plates_passed() -> None:
+    # glass s5, goal 306: on the right wall across from the left branch's mouth, the board for
+    # those coming out of it ('302-321 <', '301 ->', 'Exit ->': left and right, none ahead); 301
+    # passed but misread '3017', so no plate tells it apart. The corridor goes on: straight on.
+    goal = Goal(id="g", text="go to room 306")
+    crossing = t_junction(None)
+    spatial = [*crossing.spatial, floor("front", "front", "distant", 0.6)]
+    board = [
+        ocr("302-321<", camera="right", box=(0.18, 0.0, 0.37, 0.15)),
+        ocr("301->", camera="right", box=(0.21, 0.07, 0.35, 0.2)),
+        ocr("Exit->", camera="right", box=(0.22, 0.16, 0.34, 0.27)),
+    ]
+    seen = crossing.model_copy(update={"spatial": spatial, "texts": board, "notes": [PLATES_NOTE + "3017"]})
+    assert rules.decide(goal, seen).action == FORWARD
+    # the same lines facing the robot (the front camera: the end wall of a T) are its own sign
+    facing = [t.model_copy(update={"camera": "front", "side": "front"}) for t in board]
+    assert rules.decide(goal, seen.model_copy(update={"texts": facing})).action == LEFT
+
+
 def test_two_wide_ranges_that_both_hold_the_goal_go_straight_on() -> None:
     # textureless_a seed 0, goal 207: '204-226 <-' and '203-227 ^' on one board
     goal = Goal(id="g", text="go to room 207")
