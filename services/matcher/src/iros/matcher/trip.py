@@ -583,12 +583,13 @@ class Trip:
         if placed is not None:
             x, y = pose.x + placed * heading[0], pose.y + placed * heading[1]
             g = self._goal_door
-            agrees = (
+            reads = 1  # another door (or the first read): counted anew
+            if (
                 g is not None
                 and g.leg == self.memory.leg
                 and math.hypot(g.x - x, g.y - y) <= self.settings.remembered_door_agreement_m
-            )
-            reads = g.reads + 1 if agrees and g is not None else 1
+            ):
+                reads = g.reads + 1  # the same door again
             self._goal_door = _GoalDoor(x, y, self.memory.leg, scene.seq, reads)
             return verdict  # the plate in view decides: check_arrival said not yet
         g = self._goal_door
@@ -709,8 +710,12 @@ class Trip:
             return None
         here = self.junctions.near(self.pose)
         p = self._sign_turn
-        same_place = p is not None and p.leg == self.memory.leg and here is p.junction
-        if p is not None and same_place and p.then.kind is not action.kind:
+        if (
+            p is not None
+            and p.leg == self.memory.leg
+            and here is p.junction
+            and p.then.kind is not action.kind
+        ):
             reason = (
                 f"{why}, but System Two answered at scene {p.answer.seq} to go on and turn "
                 f"{_way(p.then)}: on up to it ({p.answer.reason})"
@@ -735,7 +740,7 @@ class Trip:
             r = grammar.read(t.text)
             if r.arrow is None or r.arrow == way:
                 continue
-            if any(rng.holds(goal) for rng in r.ranges) or any(room.same_room(goal) for room in r.rooms):
+            if r.lists(goal):
                 return True
         return False
 
@@ -772,9 +777,9 @@ class Trip:
 
     def _clear_ahead(self) -> bool:
         """The executor's range straight ahead is farther than matcher.dead_end_approach_m (where a
-        dead end is turned back from); unknown counts as not clear."""
-        limit = self.settings.dead_end_approach_m
-        return self.range_ahead_m is not None and self.range_ahead_m > (limit if limit is not None else 1.0)
+        dead end is turned back from); an unknown range, or no approach distance, is not clear."""
+        limit, ahead = self.settings.dead_end_approach_m, self.range_ahead_m
+        return limit is not None and ahead is not None and ahead > limit
 
     def _request_table(self) -> RequestTable:
         assert self.goal is not None

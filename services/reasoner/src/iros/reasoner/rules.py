@@ -292,9 +292,7 @@ def _range_listing(
         if i in others or not faces_traveller(text, sign_cameras):
             continue
         reading = text_grammar.read(text.text)
-        if reading.kind != "sign":
-            continue
-        if any(r.holds(room) for r in reading.ranges) or any(m.same_room(room) for m in reading.rooms):
+        if reading.kind == "sign" and reading.lists(room):
             return text
     return None
 
