@@ -11,7 +11,7 @@ from iros.matcher.memory import JunctionMemory, TripMemory, relative_way
 from iros.matcher.trip import SendThink, Trip
 from iros.shared.config import MatcherSettings
 from iros.shared.messages import ExecutorState, Goal, OcrText, Pose2D, SceneDescription, SpatialFact
-from iros.shared.text import plates_from_notes, ways_from_notes
+from iros.shared.text import entered_from_notes, parse_room, plates_from_notes, ways_from_notes
 
 pytestmark = pytest.mark.unit
 
@@ -252,3 +252,23 @@ def test_the_leg_starts_the_places_again_after_a_turn() -> None:
     for seq in (1, 2):
         memory.on_scene(scene(seq, [plate("left", 2.0, text="410")]), {"left": 1.0})
     assert memory.placed_plates(2.0) == [("410", pytest.approx(2.25, abs=0.05))]
+
+
+def test_the_corridor_entered_by_a_signs_turn_remembers_that_sign() -> None:
+    """A left turn under '102-107 <-' for room 102: the new corridor's turnovers carry the note
+    that it was entered as that sign sends the goal; a turn the sign did not ask for, or a
+    turn back, carries none."""
+    goal = parse_room("102")
+    memory = TripMemory(keep_s=30.0)
+    memory.on_scene(scene(1, [text("102-107 <-", camera="right"), text("105-120 ↑", camera="right")]))
+    memory.on_turn_done("left", goal)
+    recalled = memory.recall(scene(2, [text("103", camera="right")]))
+    assert entered_from_notes(recalled.notes) == "102-107 <-"
+    memory.on_turn_done("back", goal)  # turned back: no sign asked for that
+    assert entered_from_notes(memory.recall(scene(3, [])).notes) is None
+    memory.on_scene(scene(4, [text("102-107 <-", camera="right")]))
+    memory.on_turn_done("right", goal)  # against the sign
+    assert entered_from_notes(memory.recall(scene(5, [])).notes) is None
+    memory.on_scene(scene(6, [text("110-120 <-", camera="right")]))
+    memory.on_turn_done("left", goal)  # a sign for other rooms
+    assert entered_from_notes(memory.recall(scene(7, [])).notes) is None

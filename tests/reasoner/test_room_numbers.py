@@ -7,7 +7,7 @@ import pytest
 from iros.reasoner import rules
 from iros.shared.doors import DoorGeometry
 from iros.shared.messages import Action, ActionKind, Goal, OcrText
-from iros.shared.text import PLATES_NOTE, parse_room, plates_from_notes, plates_note
+from iros.shared.text import PLATES_NOTE, entered_note, parse_room, plates_from_notes, plates_note
 from tests.reasoner.scenes import floor, ocr, scene, t_junction, wall
 
 pytestmark = pytest.mark.unit
@@ -129,6 +129,12 @@ def test_decide_turns_back_when_the_plates_passed_run_away_from_the_goal() -> No
     for camera, line in (("left", "210-220"), ("right", "201-209")):
         other = placed.model_copy(update={"texts": [ocr(line, camera=camera, box=(0.1, 0.05, 0.3, 0.2))]})
         assert rules.decide(GOAL, other).action == BACK, (camera, line)
+    # textureless_b 102 s10: the corridor was entered under a sign for the goal's range (the trip
+    # memory's note): the goal is in this branch, one side's run says nothing of "behind"
+    entered = placed.model_copy(update={"notes": [*placed.notes, entered_note("210-220 <-")]})
+    assert rules.decide(GOAL, entered).action == FORWARD
+    elsewhere = placed.model_copy(update={"notes": [*placed.notes, entered_note("221-230 <-")]})
+    assert rules.decide(GOAL, elsewhere).action == BACK
 
 
 # residential seed 0 in `iros eval` (goal 510): what OCR made of the junction's signs, in view

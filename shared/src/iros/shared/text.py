@@ -363,6 +363,25 @@ def recalled_from_notes(notes: Sequence[str]) -> int:
     return 0
 
 
+# The robot turned into this corridor the way a sign read before the turn sends the goal: the
+# goal's door is in this branch (a junction's board lists its branches' rooms), so door plates
+# passed on one side running away from its number do not send it back to that junction.
+ENTERED_NOTE = f"{MEMORY_NOTE}: this corridor was entered as a sign read before the turn sends the goal: "
+
+
+def entered_note(sign_text: str) -> str:
+    """The entered-by-sign note, naming the sign line as read ('102-107 <-')."""
+    return f"{ENTERED_NOTE}'{sign_text}'"
+
+
+def entered_from_notes(notes: Sequence[str]) -> str | None:
+    """The sign line of the entered-by-sign note, None without the note."""
+    for note in notes:
+        if note.startswith(ENTERED_NOTE):
+            return note[len(ENTERED_NOTE) :].strip().strip("'")
+    return None
+
+
 JUNCTION_NOTE = f"{MEMORY_NOTE}: ways already taken from this junction (relative to the heading now): "
 # A turn System Two planned (Decision.then) was carried out by the matcher, or the robot left
 # that junction without it: a reasoner that keeps the plan itself must drop it.

@@ -15,7 +15,7 @@ Only OCR text and the executor's own state go in, never the simulator's pose.
     memory.on_odometry(metres)          # executor/state: the way driven so far (odometer)
     scene = memory.consistent(scene)   # every key frame: lines contradicting earlier ones out
     memory.on_scene(scene, walls)      # every key frame (walls: the side sensors, placing plates)
-    memory.on_turn_done()              # the executor finished a CW/CCW/TurnBack
+    memory.on_turn_done(way, goal)     # the executor finished a CW/CCW/TurnBack
     memory.recall(scene)               # a turnover: what to add to the scene for System Two
 """
 
@@ -66,6 +66,7 @@ class TripMemory:
     odometer_m: float = 0.0  # the way driven so far (executor/state odometry)
     door: DoorGeometry | None = None
     leg_start_m: float = 0.0  # the odometer when this leg began
+    entered_by: OcrText | None = None  # the sign line this leg's turn followed (on_turn_done)
 
     def on_odometry(self, driven_m: float) -> None:
         self.odometer_m = driven_m
@@ -97,9 +98,23 @@ class TripMemory:
             return None
         return self.odometer_m - self.leg_start_m + placed.offset_m
 
-    def on_turn_done(self) -> None:
+    def on_turn_done(self, way: str | None = None, goal: grammar.Room | None = None) -> None:
+        """A new leg. ``way``: the turn just done relative to the heading before it ('left',
+        'right', 'back'); with the ``goal``, the sign line read on the leg just ended that
+        sends the goal that way is kept as what this corridor was entered by (recall's note)."""
+        self.entered_by = self._sign_for(way, goal) if way in ("left", "right") and goal else None
         self.leg += 1
         self.leg_start_m = self.odometer_m
+
+    def _sign_for(self, way: str | None, goal: grammar.Room | None) -> OcrText | None:
+        """The newest sign line remembered on this leg listing ``goal`` with its arrow pointing
+        ``way`` (another traffic's boards are not remembered as signs: on_scene)."""
+        now = max((s.stamp for s in self.sightings), default=0.0)
+        for s in reversed(self._this_leg(now)):
+            reading = grammar.read(s.text.text)
+            if s.kind == "sign" and goal is not None and reading.arrow == way and reading.lists(goal):
+                return s.text
+        return None
 
     def _this_leg(self, now: float) -> list[Sighting]:
         return [
@@ -206,9 +221,11 @@ class TripMemory:
         remembered."""
         recalled = self.recalled_signs(scene)
         plates = self.placed_plates(scene.stamp)
-        if not recalled and not plates:
+        if not recalled and not plates and self.entered_by is None:
             return scene
         notes = list(scene.notes)
+        if self.entered_by is not None:
+            notes.append(grammar.entered_note(self.entered_by.text))
         recalled = recalled[: max(0, 256 - len(scene.texts))]  # SceneDescription holds 256
         if recalled:
             listed = [f"'{t.text}' ({t.camera} camera)" for t in recalled]

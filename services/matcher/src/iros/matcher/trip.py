@@ -271,6 +271,7 @@ class Trip:
         self._settled: _Settled | None = None
         self._plan: _Plan | None = None
         self._sign_turn: _Plan | None = None  # the same, kept whatever follow_planned_turns says
+        self._turn_from_yaw: float | None = None  # the heading when the executor's turn began
         self._plan_ended = False  # told to System Two with the next turnover
 
     def _new_memory(self) -> TripMemory:
@@ -300,8 +301,14 @@ class Trip:
             self.pose = state.pose
             self.junctions.on_pose(state.pose)
             self.speedometer.on_pose(state.stamp, state.pose)
+        if turning and not self.executor_turning:
+            self._turn_from_yaw = self.pose.yaw if self.pose is not None else None
         if self.executor_turning and not turning:
-            self.memory.on_turn_done()  # a new leg: what was read before is about another corridor
+            # a new leg: what was read before is about another corridor
+            way = None
+            if self._turn_from_yaw is not None and self.pose is not None:
+                way = relative_way(self.pose.yaw, self._turn_from_yaw)
+            self.memory.on_turn_done(way, parse_room(self.destination_text or ""))
         self.executor_turning = turning
         self.view_in_motion = state.state in VIEW_IN_MOTION
         self.blocked_ahead = state.safety == "protect"

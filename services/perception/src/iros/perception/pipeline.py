@@ -24,6 +24,7 @@ from typing import Any, TypeVar
 import cv2
 import numpy as np
 
+from iros.perception.arrows import with_drawn_arrows
 from iros.perception.describe import describe
 from iros.perception.encoders import Encoding, ImageEncoder
 from iros.perception.kfc import compare
@@ -401,6 +402,10 @@ class Perception:
                 reread_slanted(image, dets, self.ocr)
                 for image, dets in zip(usable.images, found, strict=True)
             ]
+            ocr_ms += (self.clock() - t) * 1000.0
+        if self.settings.read_drawn_arrows and not ocr_notes:
+            t = self.clock()
+            found = [with_drawn_arrows(image, dets) for image, dets in zip(usable.images, found, strict=True)]
             ocr_ms += (self.clock() - t) * 1000.0
         usable.problems += seg_problems + (["ocr_error"] if ocr_notes else [])
         latency.update(segmentation=seg_ms, vp_zones=zone_ms, ocr=ocr_ms)

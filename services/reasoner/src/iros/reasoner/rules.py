@@ -297,6 +297,12 @@ def _range_listing(
     return None
 
 
+def _entered_for(notes: Sequence[str], room: Room) -> str | None:
+    """The sign line this corridor was entered by (the trip memory's note), if it lists ``room``."""
+    line = text_grammar.entered_from_notes(notes)
+    return line if line is not None and text_grammar.read(line).lists(room) else None
+
+
 def _once_per_line(read: Iterable[tuple[float, Sign]]) -> list[tuple[float, Sign]]:
     """Each line (its rooms and arrow) once, at its best reading's weight: a line read on three
     key frames (now and remembered, as '305-332 ↑' and '305-3321') is one line of a board, and
@@ -424,12 +430,16 @@ def decide(
             room, scene.texts, passed, open_dirs, door, [at for _, at in placed_plates]
         )
         if by_number is not None and by_number[0] == "back":
-            listing = _range_listing(scene.texts, room, others, sign_cameras)
+            listing = _range_listing(scene.texts, room, others, sign_cameras) or _entered_for(
+                scene.notes, room
+            )
             if listing is not None:
                 # A junction's sign lists the rooms of its branches, never those behind its
                 # reader: the goal's range on this traveller's board (its arrow unread) outweighs
                 # two plates across the corridor (textureless_a 205 s6: 204 right, 203 left, each
-                # side numbered on its own, turned back under '205-227 ^').
+                # side numbered on its own, turned back under '205-227 ^'). So does the sign this
+                # corridor was entered by (the trip memory's note): textureless_b 102 s10 turned
+                # back on 103, 104 passed on the right under '102-107 <-', 102 on the left ahead.
                 by_number = number_direction(
                     room, scene.texts, passed, open_dirs, door, [at for _, at in placed_plates], run=False
                 )

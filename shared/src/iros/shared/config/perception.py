@@ -108,6 +108,12 @@ class PerceptionSettings(Settings):
         "(iros.perception.rectify): side-wall signs' arrows are misread at a slant; costs one more OCR "
         "call per leaning sign line with digits",
     )
+    read_drawn_arrows: bool = Field(
+        default=True,
+        description="give a sign line OCR read without an arrow the arrow drawn beside it, from its "
+        "pixels (iros.perception.arrows): OCR reads a drawn up-arrow as '1', 'T' or nothing; "
+        "off: such a line lists rooms without a direction",
+    )
     ocr_model: ModelRef = Field(
         default=ModelRef(path=Path("models/doctr")),
         description="docTR weights: a directory with <det_arch>.pt and <reco_arch>.pt state dicts "
