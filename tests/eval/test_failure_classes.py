@@ -29,6 +29,12 @@ CASES = [
     ("dead_end_behind", "301"),  # (3) a dead end ahead, the goal behind: turn round early
     ("long_corridor_plate", "410"),  # (4) the plate beside the door: stop at the door
     ("decoy_text", "304"),  # other rooms' numbers on plates, posters and a sign
+    # (1) two lines span the goal; the narrower one's arrow is drawn, OCR drops it
+    # (before perception.read_drawn_arrows: 47.4 m for 16.5 m, a corridor walked 4 times)
+    ("overlapping_ranges", "108"),
+    # (3) the arm a board sent the robot into numbers each side on its own: no turning back on
+    # one side's plates (before the trip memory's entered-by note: 45.2 m for 17.0 m, 3 walks)
+    ("sides_numbered_apart", "102"),
 ]
 
 

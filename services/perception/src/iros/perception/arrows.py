@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from iros.perception.ocr import TextDetection
+from iros.perception.rectify import quad_px
 from iros.shared import text as text_grammar
 from iros.shared.text import Direction
 
@@ -168,13 +169,6 @@ def band_arrow(band: np.ndarray) -> Direction | None:
     return None
 
 
-def _quad_px(d: TextDetection, w: int, h: int) -> np.ndarray:
-    if d.quad is not None:
-        return np.array([[x * w, y * h] for x, y in d.quad], dtype=np.float64)
-    x0, y0, x1, y1 = d.box
-    return np.array([[x0 * w, y0 * h], [x1 * w, y0 * h], [x1 * w, y1 * h], [x0 * w, y1 * h]])
-
-
 def _wants_arrow(d: TextDetection) -> bool:
     """A room range read without an arrow: a sign line. A lone number is left as read: a door
     plate's frame beside its number must never turn the plate into a sign."""
@@ -192,7 +186,7 @@ def with_drawn_arrows(rgb: np.ndarray, detections: Sequence[TextDetection]) -> l
         if _wants_arrow(d):
             if gray is None:
                 gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-            band = _band(gray, _quad_px(d, w, h))
+            band = _band(gray, quad_px(d, w, h))
             found = band_arrow(band) if band is not None else None
             if found is not None:
                 d = replace(d, text=f"{d.text} {GLYPH[found]}")

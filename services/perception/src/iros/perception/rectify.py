@@ -64,7 +64,8 @@ def neighbourhood(quad: np.ndarray) -> Neighbourhood | None:
     return Neighbourhood(warp, (round(x1 - x0), round(y1 - y0)), polygon)
 
 
-def _quad_px(d: TextDetection, w: int, h: int) -> np.ndarray:
+def quad_px(d: TextDetection, w: int, h: int) -> np.ndarray:
+    """A detection's quadrilateral (TL, TR, BR, BL) in pixels: its own, else its box's corners."""
     if d.quad is not None:
         return np.array([[x * w, y * h] for x, y in d.quad], dtype=np.float64)
     x0, y0, x1, y1 = d.box
@@ -83,7 +84,7 @@ def _is_candidate(d: TextDetection, w: int, h: int) -> bool:
         return False
     if sum(c.isdigit() for c in d.text) < 2:
         return False
-    return slant_deg(_quad_px(d, w, h)) >= MIN_SLANT_DEG
+    return slant_deg(quad_px(d, w, h)) >= MIN_SLANT_DEG
 
 
 def _inside(polygon: np.ndarray, d: TextDetection, w: int, h: int) -> bool:
@@ -118,7 +119,7 @@ def reread_slanted(
             continue
         if any(_inside(p, d, w, h) for p in done):
             continue  # a line of a board already read again
-        quad = _quad_px(d, w, h)
+        quad = quad_px(d, w, h)
         # the detector may have taken the line upside down ('->20E-90E' of '304-306 <-'):
         # the other way round is tried when the first reads no sign with an arrow
         for corners in (quad, quad[[2, 3, 0, 1]]):
