@@ -66,7 +66,7 @@ class TripMemory:
     odometer_m: float = 0.0  # the way driven so far (executor/state odometry)
     door: DoorGeometry | None = None
     leg_start_m: float = 0.0  # the odometer when this leg began
-    entered_by: OcrText | None = None  # the sign line this leg's turn followed (on_turn_done)
+    entered_by: str | None = None  # the sign line (as read) this leg's turn followed (on_turn_done)
 
     def on_odometry(self, driven_m: float) -> None:
         self.odometer_m = driven_m
@@ -106,14 +106,14 @@ class TripMemory:
         self.leg += 1
         self.leg_start_m = self.odometer_m
 
-    def _sign_for(self, way: str | None, goal: grammar.Room | None) -> OcrText | None:
+    def _sign_for(self, way: str, goal: grammar.Room) -> str | None:
         """The newest sign line remembered on this leg listing ``goal`` with its arrow pointing
         ``way`` (another traffic's boards are not remembered as signs: on_scene)."""
         now = max((s.stamp for s in self.sightings), default=0.0)
         for s in reversed(self._this_leg(now)):
             reading = grammar.read(s.text.text)
-            if s.kind == "sign" and goal is not None and reading.arrow == way and reading.lists(goal):
-                return s.text
+            if s.kind == "sign" and reading.arrow == way and reading.lists(goal):
+                return s.text.text
         return None
 
     def _this_leg(self, now: float) -> list[Sighting]:
@@ -225,7 +225,7 @@ class TripMemory:
             return scene
         notes = list(scene.notes)
         if self.entered_by is not None:
-            notes.append(grammar.entered_note(self.entered_by.text))
+            notes.append(grammar.entered_note(self.entered_by))
         recalled = recalled[: max(0, 256 - len(scene.texts))]  # SceneDescription holds 256
         if recalled:
             listed = [f"'{t.text}' ({t.camera} camera)" for t in recalled]

@@ -382,6 +382,14 @@ class Perception:
         )
         return zoned, read
 
+    def _signs_again(self, image: np.ndarray, detections: list[TextDetection]) -> list[TextDetection]:
+        """One image's OCR lines with leaning signs read again level, then drawn arrows read."""
+        if self.settings.reread_slanted:
+            detections = reread_slanted(image, detections, self.ocr)
+        if self.settings.read_drawn_arrows:
+            detections = with_drawn_arrows(image, detections)
+        return detections
+
     def _describe_key_frame(
         self,
         frames: FrameSet,
@@ -396,16 +404,9 @@ class Perception:
         else:
             zoned, read = self._run([lambda: self._segment_and_zone(usable), lambda: self._read_text(usable)])
         (facts, vps, seg_notes, seg_problems, seg_ms, zone_ms), (found, ocr_notes, ocr_ms) = zoned, read
-        if self.settings.reread_slanted and not ocr_notes:
+        if not ocr_notes and (self.settings.reread_slanted or self.settings.read_drawn_arrows):
             t = self.clock()
-            found = [
-                reread_slanted(image, dets, self.ocr)
-                for image, dets in zip(usable.images, found, strict=True)
-            ]
-            ocr_ms += (self.clock() - t) * 1000.0
-        if self.settings.read_drawn_arrows and not ocr_notes:
-            t = self.clock()
-            found = [with_drawn_arrows(image, dets) for image, dets in zip(usable.images, found, strict=True)]
+            found = [self._signs_again(image, dets) for image, dets in zip(usable.images, found, strict=True)]
             ocr_ms += (self.clock() - t) * 1000.0
         usable.problems += seg_problems + (["ocr_error"] if ocr_notes else [])
         latency.update(segmentation=seg_ms, vp_zones=zone_ms, ocr=ocr_ms)
