@@ -43,10 +43,13 @@ def run(preset: str, seed: int, step: float) -> dict:
     from iros.perception.ocr import RapidOcrReader
     from iros.perception.rectify import reread_slanted
     from iros.shared import text as grammar
-    from iros.shared.config.perception import PerceptionSettings
+    from iros.shared.config import load_config
 
-    settings = PerceptionSettings()
-    reader = RapidOcrReader(settings.ocr_min_confidence, settings.rapidocr_models)
+    config = Path(__file__).resolve().parents[1] / "configs" / "offline.yaml"
+    settings = load_config(config, env={}).perception  # the shipped reader, as the eval runs it
+    reader = RapidOcrReader(
+        settings.ocr_min_confidence, settings.rapidocr_models, upright=settings.ocr_upright_text
+    )
     building = make_building(preset, seed)
     truth: dict[tuple[int, int], set[str]] = {}
     for d in building.decals:

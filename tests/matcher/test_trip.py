@@ -644,6 +644,50 @@ def test_system_one_does_not_turn_against_what_the_trip_knows(minilm: CachedEmbe
         assert thinks(effects) == [] and decisions(effects)[0].action == LEFT
 
 
+@pytest.mark.parametrize("case", ["settled", "plate", "not_offered", "off"])
+def test_a_lone_turn_does_not_undo_system_twos_forward_at_the_junction(
+    minilm: CachedEmbedder, case: str
+) -> None:
+    """textureless_a 209 s14: System Two answered Forward at a crossing it saw open ahead, left
+    and right ("no sign for the goal; the corridor goes on ahead"); 2.8 s later one key frame
+    matched only the table's 'floor on the left' row, and System One turned left into a dead
+    end (out of time, 55 m for 24.5). That lone turn takes System Two's Forward again while
+    nothing new is in view; a plate System Two was not shown, a turnover that did not offer
+    that turn, or matcher.system_one_turns_follow_memory off: the turn stands."""
+    settings = SETTINGS.model_copy(update={"system_one_turns_follow_memory": case != "off"})
+    trip, request = started(minilm, settings)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=0.0, yaw=0.0)))
+
+    at(-8.0, 1.0)
+    at(-1.0, 2.0, "Hold")
+    right_branch = [
+        *walls(right=False),
+        fact("floor", "front", "front", "distant", 0.25),
+        fact("floor", "right", "front", "distant", 0.3),
+    ]  # Forward and CW: the turnover did not offer the left
+    crossing = scene(1, right_branch) if case == "not_offered" else side_branch(1)
+    (think,) = thinks(trip.on_scene(crossing))
+    answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="goes on ahead")
+    trip.on_think_reply(think.request.request_id, answer, None, None)
+    at(-0.5, 3.0)
+    texts = [plate("left", 2.0, text="304")] if case == "plate" else None
+    lone = scene(2, [*walls(left=False), fact("floor", "left", "front", "distant", 0.3)], texts)
+    effects = trip.on_scene(lone)
+    if case == "plate":  # new evidence: not System Two's answer (asked, or the turn)
+        assert not decisions(effects) or decisions(effects)[0].action != FORWARD
+        return
+    assert thinks(effects) == []
+    (decision,) = decisions(effects)
+    if case == "settled":
+        assert decision.action == FORWARD
+        assert "answered Forward at this junction at scene 1" in decision.reason
+    else:
+        assert decision.action == LEFT
+
+
 def test_sign_fragments_and_misreads_are_no_new_plates_at_a_settled_junction(minilm: CachedEmbedder) -> None:
     """office A310 s5 asked System Two three times at one junction a metre apart: each key frame
     read 'new plates' that were a sign line's fragments high in the image ('01-A302' of

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 pytest.importorskip("rapidocr_onnxruntime")
@@ -100,3 +102,50 @@ def test_every_registry_model_set_loads_and_reads_a_near_sign(models: str) -> No
 def test_an_unknown_model_set_is_a_one_line_error_naming_the_setting() -> None:
     with pytest.raises(ModelNotFound, match=r"perception.rapidocr_models 'ppocrv9'.*use one of default"):
         rapidocr_model_kwargs("ppocrv9")
+
+
+def _shipped_reader(upright: bool):
+    from iros.perception.ocr import load_ocr
+    from iros.shared.config import load_config
+
+    p = load_config(Path(__file__).resolve().parents[2] / "configs" / "offline.yaml", env={}).perception
+    return load_ocr(
+        p.ocr,
+        p.ocr_model,
+        det_arch=p.doctr_det_arch,
+        reco_arch=p.doctr_reco_arch,
+        min_confidence=p.ocr_min_confidence,
+        rapidocr_models=p.rapidocr_models,
+        upright=upright,
+    )
+
+
+def test_a_slanted_board_line_is_read_upright_not_turned_over() -> None:
+    # The demo's board (tiny, seed 0) on the right-hand wall, seen by the right camera 2.2-2.7 m
+    # before it: rapidocr's text-direction classifier turned the '304-306 <-' line by 180
+    # degrees ('-290E-08'), the robot read only '305-307 ↑' and went straight on past room 306's
+    # branch (route ratio 1.8 in two of five demo runs). The shipped reader keeps text upright.
+    from iros.camera.sim.building import make_building
+    from iros.shared import text as grammar
+
+    building = make_building("tiny", 0)
+    (board,) = [d for d in building.decals if d.kind == "sign" and d.lines == ("304-306", "305-307")]
+    world = SimWorld(building, building.start_pose, CameraRig.default(640, 480), noise_seed=0)
+    upright, turned = _shipped_reader(True), _shipped_reader(False)
+
+    def reads_left(reader, rgb) -> bool:
+        (found,) = reader.read([rgb])
+        for d in found:
+            r = grammar.read(d.text)
+            if r.ranges and (r.ranges[0].low.number, r.ranges[0].high.number) == (304, 306):
+                return r.arrow == "left"
+        return False
+
+    views = []
+    for d in (3.0, 2.75, 2.5, 2.25, 2.0):
+        world.teleport(Pose(board.x - d, 0.0, 0.0))
+        views.append(world.render(("front", "right"))["right"].rgb)
+    read = [reads_left(upright, rgb) for rgb in views]
+    assert sum(read) >= 4, read
+    # what the classifier did to the line, on the same images
+    assert sum(reads_left(turned, rgb) for rgb in views) <= sum(read) - 3

@@ -4,6 +4,8 @@ sign's lines with their arrows, and no arrow it did not read right before."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -71,11 +73,16 @@ def test_real_ocr_reads_more_of_a_side_signs_arrows_when_the_sign_is_levelled() 
     from iros.camera.sim.world import CameraRig, Pose, SimWorld
     from iros.perception.ocr import RapidOcrReader
     from iros.reasoner.rules import parse_sign
-    from iros.shared.config.perception import PerceptionSettings
+    from iros.shared.config import load_config
     from iros.shared.messages import OcrText
 
-    settings = PerceptionSettings()
-    reader = RapidOcrReader(settings.ocr_min_confidence, settings.rapidocr_models)
+    # the shipped reader (PP-OCRv6-tiny, text kept upright): 7 frames plain, 9 levelled; the
+    # wheel's PP-OCRv4 reads 7 either way once text is kept upright
+    config = Path(__file__).resolve().parents[2] / "configs" / "offline.yaml"
+    settings = load_config(config, env={}).perception
+    reader = RapidOcrReader(
+        settings.ocr_min_confidence, settings.rapidocr_models, upright=settings.ocr_upright_text
+    )
     building = make_building("tiny", 0)
     world = SimWorld(building, building.start_pose, CameraRig.default(640, 480), noise_seed=0)
 

@@ -140,6 +140,7 @@ class _Settled:
     leg: int
     plates: frozenset[str]  # room ids of the plates System Two was shown
     signs: frozenset[tuple[str, ...]] = frozenset()  # the sign lines it was shown (_sign_keys)
+    offered: frozenset[ActionKind] = frozenset()  # the actions the turnover's scene matched
 
 
 @dataclass(frozen=True)
@@ -667,6 +668,7 @@ class Trip:
             self._settled = _Settled(
                 decision.model_copy(update={"action": action}), turnover.junction, self.memory.leg,
                 _plate_rooms(shown, goal), _sign_keys(shown, goal),
+                frozenset(a.kind for a in turnover.match.actions) if turnover.match else frozenset(),
             )  # fmt: skip
 
     def _planned(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
@@ -707,8 +709,10 @@ class Trip:
         again; into a way already taken from this junction (the way the robot came by, or a
         branch that led back here), a turnover, so System Two hears it. textureless_a 207 s5:
         a T's board said right, the table's "opening on the left" row turned left, and a second
-        lone left at the T's mouth sent the robot back down the corridor it came by. None: the
-        turn stands."""
+        lone left at the T's mouth sent the robot back down the corridor it came by. At a
+        junction System Two settled Forward with this turn offered, and nothing new in view
+        since, its Forward again (textureless_a 209 s14: a lone left 2.8 s after "the corridor
+        goes on ahead" turned into a dead end). None: the turn stands."""
         if (
             not self.settings.system_one_turns_follow_memory
             or action.kind not in (ActionKind.CW, ActionKind.CCW)
@@ -728,6 +732,13 @@ class Trip:
                 f"{_way(p.then)}: on up to it ({p.answer.reason})"
             )
             return self._final(_remembered(p.answer, scene, match, reason))
+        s = self._unchanged_since_settled(scene)
+        if s is not None and s.answer.action.kind is ActionKind.FORWARD and action.kind in s.offered:
+            reason = (
+                f"{why}, but System Two answered Forward at this junction at scene {s.answer.seq} "
+                f"with the {_way(action)} in view, and no sign or new plate since: {s.answer.reason}"
+            )
+            return self._final(_remembered(s.answer, scene, match, reason))
         way = _way(action)
         if here is not None and any(relative_way(h, self.pose.yaw) == way for h in here.taken):
             return self._turnover(scene, f"{why}, but the {way} was taken from here before", match)
@@ -758,29 +769,34 @@ class Trip:
         metre apart in textureless_a 205 s6), no sign line it was not shown (in view or
         recalled), no new plate; a person who decided to go straight on does not stop again a
         metre further. None: ask."""
-        s = self._settled
-        if s is None or self.pose is None or self.blocked_ahead or s.leg != self.memory.leg:
-            return None
-        if self.junctions.near(self.pose) is not s.junction:
-            return None
-        if match is None:
+        s = self._unchanged_since_settled(scene)
+        if s is None or match is None:
             return None
         if match.actions and s.answer.action not in match.actions:
             return None
         if not match.actions and not self._clear_ahead():
             return None  # nothing matched (a dead end's approach): on only while the range is clear
-        if self._goal_plate(scene):
+        reason = (
+            f"the junction System Two answered at scene {s.answer.seq}, no sign or new plate since: "
+            f"{s.answer.reason}"
+        )
+        return _remembered(s.answer, scene, match, reason)
+
+    def _unchanged_since_settled(self, scene: SceneDescription) -> _Settled | None:
+        """System Two's settled Forward, while nothing it was not shown has come up: the same
+        junction (junction memory) on the same leg, the way ahead not blocked, no goal plate, no
+        sign line (in view or recalled) and no plate it was not shown. None: ask again."""
+        s = self._settled
+        if s is None or self.pose is None or self.blocked_ahead or s.leg != self.memory.leg:
+            return None
+        if self.junctions.near(self.pose) is not s.junction or self._goal_plate(scene):
             return None
         goal = parse_room(self.destination_text or "")
         if _sign_keys([*scene.texts, *self.memory.recalled_signs(scene)], goal) - s.signs:
             return None
         if _plate_rooms(scene.texts, goal) - s.plates:
             return None
-        reason = (
-            f"the junction System Two answered at scene {s.answer.seq}, no sign or new plate since: "
-            f"{s.answer.reason}"
-        )
-        return _remembered(s.answer, scene, match, reason)
+        return s
 
     def _clear_ahead(self) -> bool:
         """The executor's range straight ahead is farther than matcher.dead_end_approach_m (where a

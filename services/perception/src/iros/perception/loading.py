@@ -58,6 +58,7 @@ def load_backends(settings: PerceptionSettings) -> tuple[ImageEncoder, Segmenter
         reco_arch=settings.doctr_reco_arch,
         min_confidence=settings.ocr_min_confidence,
         rapidocr_models=settings.rapidocr_models,
+        upright=settings.ocr_upright_text,
     )
     return encoder, segmenter, ocr
 

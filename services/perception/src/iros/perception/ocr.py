@@ -303,16 +303,21 @@ def rapidocr_model_kwargs(models: str) -> dict[str, Any]:
 class RapidOcrReader:
     name = "rapidocr"
 
-    def __init__(self, min_confidence: float = 0.5, models: str = "default") -> None:
+    def __init__(self, min_confidence: float = 0.5, models: str = "default", *, upright: bool = True) -> None:
         from rapidocr_onnxruntime import RapidOCR
 
         self.models = models
+        self.upright = upright
         self._kwargs = rapidocr_model_kwargs(models)
         self.engine = self._engine(RapidOCR(**self._kwargs))
         self.min_confidence = min_confidence
         self._crop_engine: Any = None
 
     def _engine(self, engine: Any) -> Any:
+        # A level camera never sees a sign upside down, and rapidocr's text-direction classifier
+        # turns some slanted sign lines by 180 degrees ('304-306 <-' read as '->90E-E'): the line
+        # is lost. ``upright`` skips that classifier (perception.ocr_upright_text).
+        engine.use_cls = not self.upright
         if self.models in _KEYS_COMPLETE:
             decode = engine.text_rec.postprocess_op
             lines = Path(self._kwargs["rec_keys_path"]).read_text(encoding="utf-8").split("\n")
@@ -468,9 +473,10 @@ def load_ocr(
     reco_arch: str,
     min_confidence: float,
     rapidocr_models: str = "default",
+    upright: bool = True,
 ) -> OcrReader:
     if kind == "rapidocr":
-        return RapidOcrReader(min_confidence, rapidocr_models)
+        return RapidOcrReader(min_confidence, rapidocr_models, upright=upright)
     if kind == "doctr":
         return DoctrReader.load(ref, det_arch, reco_arch, min_confidence=min_confidence)
     if kind == "none":
