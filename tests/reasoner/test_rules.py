@@ -61,6 +61,31 @@ def test_two_lines_listing_the_goal_the_narrower_range_wins() -> None:
     assert decision.action == RIGHT and "305-308" in decision.reason
 
 
+def test_two_lines_of_one_board_are_compared_by_their_ranges_whichever_camera_read_them() -> None:
+    # textureless_a 205 s15: the side-wall board '204-221 <-' / '202-229 ↑' read whole on the
+    # right camera, its ahead line also on the front camera. The front camera's weight goes to
+    # the whole board, so the narrower left line still wins (straight on outvoted it: 44 m for
+    # 16.5 m). A board the front camera reads on its own still outweighs another board seen on
+    # a side camera (tiny: the T's '305-307 <-' ahead, the other way's '305-307 ↑' at the right).
+    goal = Goal(id="trip-1", text="go to room 205", destination_text="205")
+    board = [
+        ocr("204-221 <-", camera="right", box=(0.05, 0.09, 0.19, 0.23), confidence=0.9),
+        ocr("202-229 ↑", camera="right", box=(0.05, 0.14, 0.23, 0.30), confidence=0.9),
+    ]
+    also = ocr("202-229 ↑", camera="front", box=(0.67, 0.14, 0.81, 0.32), confidence=0.9)
+    seen = t_junction(None).model_copy(update={"texts": [*board, also]})
+    decision = rules.decide(goal, seen)
+    assert decision.action == LEFT and "204-221" in decision.reason
+    ahead = ocr("305-307 <-", camera="front", box=(0.4, 0.13, 0.59, 0.17), confidence=0.98)
+    other = [
+        ocr("304-306 <-", camera="right", box=(0.29, 0.18, 0.42, 0.3), confidence=0.88),
+        ocr("305-307 ↑", camera="right", box=(0.28, 0.24, 0.41, 0.33), confidence=1.0),
+    ]
+    room_305 = Goal(id="trip-1", text="go to room 305", destination_text="305")
+    tee = t_junction(None).model_copy(update={"texts": [ahead, *other]})
+    assert rules.decide(room_305, tee).action == LEFT
+
+
 def test_a_line_read_on_several_key_frames_is_still_one_line() -> None:
     # office A314: the board's '303-329 ↑' read twice (now, and remembered as '303-3291', its
     # arrow read as a digit) must not outvote the narrower '307-326 <-' read once.

@@ -303,6 +303,41 @@ def _entered_for(notes: Sequence[str], room: Room) -> str | None:
     return line if line is not None and text_grammar.read(line).lists(room) else None
 
 
+FRONT_BOARD_WEIGHT = 1.5  # a board the front camera reads faces the traveller; side cameras see others'
+
+
+def _board_weights(texts: Sequence[OcrText], lines: Mapping[int, Sign]) -> dict[int, float]:
+    """Each sign line's weight: its confidence times its board's camera weight
+    (FRONT_BOARD_WEIGHT for the front camera's), where a board read by two cameras (a line of
+    it read on both) weighs as the better one for all its lines. Two lines of one board are
+    then compared by their ranges alone: textureless_a 205 s15 read its board's '204-221 <-' on
+    the right camera only and '202-229 ↑' on the front one as well, and straight on outvoted the
+    narrower left the same board had given on the right camera alone (44 m for 16.5)."""
+    groups = signs.boards(texts)
+    board_of = {i: g for g, members in enumerate(groups) for i in members}
+    parent = list(range(len(groups)))
+
+    def root(g: int) -> int:
+        while parent[g] != g:
+            parent[g] = parent[parent[g]]
+            g = parent[g]
+        return g
+
+    seen: dict[tuple[str, str, Direction], int] = {}
+    for i, sign in lines.items():
+        key = (str(sign.low), str(sign.high), sign.direction)
+        if key in seen:
+            parent[root(board_of[i])] = root(seen[key])
+        else:
+            seen[key] = board_of[i]
+    best: dict[int, float] = {}
+    for i in lines:
+        g = root(board_of[i])
+        factor = FRONT_BOARD_WEIGHT if texts[i].camera == "front" else 1.0
+        best[g] = max(best.get(g, 1.0), factor)
+    return {i: texts[i].confidence * best[root(board_of[i])] for i in lines}
+
+
 def _once_per_line(read: Iterable[tuple[float, Sign]]) -> list[tuple[float, Sign]]:
     """Each line (its rooms and arrow) once, at its best reading's weight: a line read on three
     key frames (now and remembered, as '305-332 ↑' and '305-3321') is one line of a board, and
@@ -362,13 +397,15 @@ def decide(
         # memory's, vetted when read) carry boxes of other frames and would join a board here.
         in_view = scene.texts[: len(scene.texts) - text_grammar.recalled_from_notes(scene.notes)]
         others = signs.other_traffic(in_view, passed)
-        read = _once_per_line(
-            (text.confidence * (1.5 if text.camera == "front" else 1.0), sign)
+        candidates = {
+            i: sign
             for i, text in enumerate(scene.texts)
             if (sign := parse_sign(text)) is not None
             and faces_traveller(text, sign_cameras)
             and i not in others
-        )
+        }
+        weights = _board_weights(scene.texts, candidates)
+        read = _once_per_line((weights[i], sign) for i, sign in candidates.items())
         # A line that writes the goal out outweighs every line whose range merely spans it.
         named = any(sign.lists(room) and sign.names(room) for _, sign in read)
         for weight, sign in read:
