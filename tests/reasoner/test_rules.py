@@ -86,6 +86,24 @@ def test_two_lines_of_one_board_are_compared_by_their_ranges_whichever_camera_re
     assert rules.decide(room_305, tee).action == LEFT
 
 
+def test_a_board_that_gives_every_open_way_without_the_goal_sends_the_robot_back() -> None:
+    # textureless_b 105 s17: at a crossing open ahead and right, its board read '114-115 ↑' and
+    # '116-117 ->'; a board lists the rooms ahead of its reader, so 105 is behind. One open way
+    # without a line, a line that lists the goal, or a lone open way (a junction still ahead,
+    # its side not open yet): no such conclusion.
+    goal = Goal(id="trip-1", text="go to room 105", destination_text="105")
+    crossing = [floor("front", "front", "distant", 0.4), floor("right", "front", "distant", 0.35)]
+    ahead = ocr("114-115 ↑", box=(0.4, 0.10, 0.6, 0.16))
+    right = ocr("116-117 ->", box=(0.4, 0.18, 0.6, 0.24))
+    decision = rules.decide(goal, scene(crossing, [ahead, right]))
+    assert decision.action.kind is ActionKind.TURN_BACK and "it is behind" in decision.reason
+    assert rules.decide(goal, scene(crossing, [ahead])).action.kind is not ActionKind.TURN_BACK
+    listed = ocr("101-117 ->", box=(0.4, 0.18, 0.6, 0.24))
+    assert rules.decide(goal, scene(crossing, [ahead, listed])).action == RIGHT
+    corridor = [floor("front", "front", "distant", 0.4)]
+    assert rules.decide(goal, scene(corridor, [ahead, right])).action.kind is not ActionKind.TURN_BACK
+
+
 def test_a_line_read_on_several_key_frames_is_still_one_line() -> None:
     # office A314: the board's '303-329 ↑' read twice (now, and remembered as '303-3291', its
     # arrow read as a digit) must not outvote the narrower '307-326 <-' read once.

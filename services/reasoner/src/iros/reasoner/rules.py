@@ -338,6 +338,15 @@ def _board_weights(texts: Sequence[OcrText], lines: Mapping[int, Sign]) -> dict[
     return {i: texts[i].confidence * best[root(board_of[i])] for i in lines}
 
 
+def _lines_against(read: Sequence[tuple[float, Sign]], room: Room, ways: Sequence[Direction]) -> list[str]:
+    """The texts of the lines of the goal's floor that point along ``ways`` without it."""
+    return [
+        sign.text.text
+        for _, sign in read
+        if sign.direction in ways and not sign.lists(room) and sign.numbered_like(room)
+    ]
+
+
 def _once_per_line(read: Iterable[tuple[float, Sign]]) -> list[tuple[float, Sign]]:
     """Each line (its rooms and arrow) once, at its best reading's weight: a line read on three
     key frames (now and remembered, as '305-332 ↑' and '305-3321') is one line of a board, and
@@ -462,6 +471,17 @@ def decide(
                     action_for(way, turn_degrees), f"door plate '{t.text}' of room {room} seen {toward}"
                 )
         avoid = {d for d, v in votes.items() if v < 0.0}
+        if len(open_dirs) >= 2 and all(d in avoid for d in open_dirs) and not blocked:
+            # The junction's board gives every open way a line of the goal's floor, and none
+            # lists the goal: a board lists the rooms ahead of its reader, so the goal is behind
+            # (textureless_b 105 s17: '114-115 ↑', '116-117 ->' at a crossing, walked on into a
+            # dead end and out of time; the first junction's overlapping '104-122 <-' and
+            # '103-117 ↑' had sent it on).
+            lines = ", ".join(f"'{cited_text}'" for cited_text in _lines_against(read, room, open_dirs))
+            return RuleDecision(
+                action_for("back"),
+                f"the board lists every open way ({lines}) and none holds room {room}: it is behind",
+            )
         open_dirs = [d for d in open_dirs if d not in avoid] or open_dirs
         by_number = number_direction(
             room, scene.texts, passed, open_dirs, door, [at for _, at in placed_plates]
