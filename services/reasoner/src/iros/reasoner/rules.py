@@ -283,6 +283,16 @@ def faces_traveller(text: OcrText, sign_cameras: Sequence[str] = SIGN_CAMERAS) -
     return text.camera in sign_cameras and not (text.camera == "front" and text.side == "left")
 
 
+IMAGE_EDGE = 0.01  # a text box this close to the image's left or right border is cut by it
+
+
+def cut_at_edge(text: OcrText) -> bool:
+    """A line the image's side border cuts: its numbers and arrow may be cut off ('43-322(-' of
+    '303-322 <-' read as room 322 and a left arrow, glass 305 s14), so it is no sign; the
+    robot moving on brings the whole line into view."""
+    return text.box[0] <= IMAGE_EDGE or text.box[2] >= 1.0 - IMAGE_EDGE
+
+
 def _range_listing(
     texts: Sequence[OcrText], room: Room, others: set[int], sign_cameras: Sequence[str]
 ) -> OcrText | None:
@@ -412,19 +422,25 @@ def decide(
             if (sign := parse_sign(text)) is not None
             and faces_traveller(text, sign_cameras)
             and i not in others
+            and not cut_at_edge(text)
         }
         weights = _board_weights(scene.texts, candidates)
         read = _once_per_line((weights[i], sign) for i, sign in candidates.items())
         # A line that writes the goal out outweighs every line whose range merely spans it.
         named = any(sign.lists(room) and sign.names(room) for _, sign in read)
+        # A way's vote is its best line's, not the sum of its lines: the narrowest range is the
+        # guide, and two wide lines (one a misread: '301-382 ↑' of '301-302 ↑', glass 305 s14)
+        # must not outvote it.
+        listing = dict.fromkeys(DIRECTIONS, 0.0)
         for weight, sign in read:
             if not sign.lists(room):
                 if sign.numbered_like(room):  # a fragment cut at the image's edge ('05-20'): no cue
                     votes[sign.direction] -= 0.25 * weight  # the goal is not that way
-            elif sign.names(room) or not named:
-                votes[sign.direction] += weight * sign.specificity()
-                if sign.direction not in cited or weight > cited[sign.direction][0]:
-                    cited[sign.direction] = (weight, sign)
+            elif (sign.names(room) or not named) and weight * sign.specificity() > listing[sign.direction]:
+                listing[sign.direction] = weight * sign.specificity()
+                cited[sign.direction] = (weight, sign)
+        for way, vote in listing.items():
+            votes[way] += vote
         best = max(DIRECTIONS, key=lambda d: (votes[d], d == "forward"))
         if best != "forward" and votes["forward"] > 0.0 and votes["forward"] >= (1 - SIGN_TIE) * votes[best]:
             best = "forward"  # two lines list the goal about as well (wide ranges): straight on
