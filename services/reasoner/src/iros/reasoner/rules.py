@@ -283,16 +283,6 @@ def faces_traveller(text: OcrText, sign_cameras: Sequence[str] = SIGN_CAMERAS) -
     return text.camera in sign_cameras and not (text.camera == "front" and text.side == "left")
 
 
-IMAGE_EDGE = 0.01  # a text box this close to the image's left or right border is cut by it
-
-
-def cut_at_edge(text: OcrText) -> bool:
-    """A line the image's side border cuts: its numbers and arrow may be cut off ('43-322(-' of
-    '303-322 <-' read as room 322 and a left arrow, glass 305 s14), so it is no sign; the
-    robot moving on brings the whole line into view."""
-    return text.box[0] <= IMAGE_EDGE or text.box[2] >= 1.0 - IMAGE_EDGE
-
-
 def _range_listing(
     texts: Sequence[OcrText], room: Room, others: set[int], sign_cameras: Sequence[str]
 ) -> OcrText | None:
@@ -422,7 +412,6 @@ def decide(
             if (sign := parse_sign(text)) is not None
             and faces_traveller(text, sign_cameras)
             and i not in others
-            and not cut_at_edge(text)
         }
         weights = _board_weights(scene.texts, candidates)
         read = _once_per_line((weights[i], sign) for i, sign in candidates.items())
