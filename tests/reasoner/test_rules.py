@@ -107,14 +107,20 @@ def test_a_board_that_gives_every_open_way_without_the_goal_sends_the_robot_back
 def test_the_narrowest_line_guides_however_many_wide_lines_point_elsewhere() -> None:
     # glass 305 s14: the board's '304-317 <-' against its '303-322 ↑' and a misread '301-382 ↑'
     # (of another board's '301-302 ↑'): a way's vote is its best line's, so the two wide lines
-    # do not add up past the narrow one.
+    # do not add up past the narrow one; and a line the image's border cuts ('43-322(-' of
+    # '303-322 <-', read as room 322 to the left) does not say the goal is not left. A whole
+    # line at the border still lists what it lists (a side camera's inner edge, office A314 s0).
     goal = Goal(id="trip-1", text="go to room 305", destination_text="305")
     narrow = ocr("304-317 <-", camera="right", box=(0.12, 0.01, 0.30, 0.19), confidence=0.99)
     wide = ocr("303-322 ↑", camera="right", box=(0.10, 0.05, 0.36, 0.29), confidence=0.89)
     misread = ocr("301-382 ↑", camera="left", box=(0.88, 0.14, 0.97, 0.24), confidence=0.9)
-    seen = t_junction(None).model_copy(update={"texts": [narrow, wide, misread]})
+    cut = ocr("43-322(-", camera="right", box=(0.0, 0.18, 0.07, 0.27), confidence=0.81)
+    seen = t_junction(None).model_copy(update={"texts": [narrow, wide, misread, cut]})
     decision = rules.decide(goal, seen)
     assert decision.action == LEFT and "304-317" in decision.reason
+    at_edge = narrow.model_copy(update={"box": (0.0, 0.15, 0.11, 0.27)})
+    seen = t_junction(None).model_copy(update={"texts": [at_edge, wide]})
+    assert rules.decide(goal, seen).action == LEFT
 
 
 def test_a_line_read_on_several_key_frames_is_still_one_line() -> None:

@@ -283,6 +283,16 @@ def faces_traveller(text: OcrText, sign_cameras: Sequence[str] = SIGN_CAMERAS) -
     return text.camera in sign_cameras and not (text.camera == "front" and text.side == "left")
 
 
+IMAGE_EDGE = 0.01  # a text box this close to the image's left or right border may be cut by it
+
+
+def at_image_edge(text: OcrText) -> bool:
+    """The text's box touches the image's left or right border. A side camera reads a whole
+    side-wall board at its inner edge, so such a line still lists what it lists; but what the
+    border cut off may be the goal, so it never says the goal is not that way."""
+    return text.box[0] <= IMAGE_EDGE or text.box[2] >= 1.0 - IMAGE_EDGE
+
+
 def _range_listing(
     texts: Sequence[OcrText], room: Room, others: set[int], sign_cameras: Sequence[str]
 ) -> OcrText | None:
@@ -423,7 +433,9 @@ def decide(
         listing = dict.fromkeys(DIRECTIONS, 0.0)
         for weight, sign in read:
             if not sign.lists(room):
-                if sign.numbered_like(room):  # a fragment cut at the image's edge ('05-20'): no cue
+                # A fragment ('05-20'), or a line the image's side border cuts ('43-322(-' of
+                # '303-322 <-', glass 305 s14), may hide the goal in what is cut off: no cue.
+                if sign.numbered_like(room) and not at_image_edge(sign.text):
                     votes[sign.direction] -= 0.25 * weight  # the goal is not that way
             elif (sign.names(room) or not named) and weight * sign.specificity() > listing[sign.direction]:
                 listing[sign.direction] = weight * sign.specificity()
