@@ -67,5 +67,5 @@ def test_the_matchers_frames_carry_no_labels_and_sim_labels_segmentation_still_s
         frames.close()
         scenes.close()
         session.close()
-        codes = stop_process(perception, timeout=10.0), stop_process(camera, timeout=10.0)
+        codes = stop_process(perception), stop_process(camera)
     assert codes == (0, 0)

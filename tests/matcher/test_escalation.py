@@ -157,5 +157,5 @@ def test_the_matcher_asks_system_two_once_for_a_robot_held_at_the_same_place(
         assert "escalation.asked_again_while_stopped" not in counters, counters
     finally:
         node.close()
-        stop_process(matcher, timeout=10.0)
-        stop_process(reasoner, timeout=10.0)
+        stop_process(matcher)
+        stop_process(reasoner)

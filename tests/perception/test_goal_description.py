@@ -58,4 +58,4 @@ def test_perception_asks_the_matcher_for_the_trips_goal_description(router: Rout
         assert len(asked) == n  # has it: stops asking
     finally:
         queryable.undeclare()
-        assert stop_process(proc, timeout=10.0) == 0
+        assert stop_process(proc) == 0

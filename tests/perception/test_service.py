@@ -174,7 +174,7 @@ def test_frames_in_scene_descriptions_out(router: Router, tmp_path: Path) -> Non
         for sub in subs:
             sub.undeclare()
         session.close()
-        code = stop_process(proc, timeout=10.0)
+        code = stop_process(proc)
     assert code == 0, (tmp_path / "perception.log").read_text()
 
 

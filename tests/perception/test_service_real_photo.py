@@ -67,5 +67,5 @@ def test_a_real_photo_set_yields_floor_and_wall_facts(router: Router, tmp_path: 
         for sub in subs:
             sub.undeclare()
         session.close()
-        code = stop_process(proc, timeout=10.0)
+        code = stop_process(proc)
     assert code == 0, (tmp_path / "perception.log").read_text()

@@ -176,5 +176,5 @@ def test_simulator_frames_in_scene_descriptions_out(world, router: Router, tmp_p
         for sub in subs:
             sub.undeclare()
         session.close()
-        code = stop_process(proc, timeout=10.0)
+        code = stop_process(proc)
     assert code == 0

@@ -175,4 +175,4 @@ def test_gemma3_service_supersedes_holds_on_deadline_and_thinks(
         assert counters.get("think_superseded") == 1 and counters.get("think_hold") == 1
         assert counters.get("table_internal") == 1 and counters.get("think_ok") == 1
     finally:
-        assert stop_process(proc, timeout=10.0) == 0
+        assert stop_process(proc) == 0

@@ -269,7 +269,7 @@ class FaultStack:
             sub.undeclare()
         if self.session is not None:
             self.session.close()
-        codes = {name: stop_process(proc, timeout=8.0) for name, proc in self.procs.items()}
+        codes = {name: stop_process(proc) for name, proc in self.procs.items()}
         self.stop_router()
         return codes
 

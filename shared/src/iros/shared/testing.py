@@ -131,8 +131,10 @@ def spawn_service(
     )
 
 
-def stop_process(proc: subprocess.Popen[bytes], timeout: float = 5.0) -> int:
-    """SIGTERM, wait, SIGKILL if needed; returns the exit code."""
+def stop_process(proc: subprocess.Popen[bytes], timeout: float = 30.0) -> int:
+    """SIGTERM, wait, SIGKILL if needed; returns the exit code. The wait ends when the process
+    does: 30 s is for a loaded machine, where a service that logged 'stopped' took more than
+    5 s to leave the interpreter (a fresh-clone `make test` beside a 2-worker eval)."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGTERM)
         try:
