@@ -105,19 +105,11 @@ def test_an_unknown_model_set_is_a_one_line_error_naming_the_setting() -> None:
 
 
 def _shipped_reader(upright: bool):
-    from iros.perception.ocr import load_ocr
+    from iros.perception.loading import ocr_from_settings
     from iros.shared.config import load_config
 
     p = load_config(Path(__file__).resolve().parents[2] / "configs" / "offline.yaml", env={}).perception
-    return load_ocr(
-        p.ocr,
-        p.ocr_model,
-        det_arch=p.doctr_det_arch,
-        reco_arch=p.doctr_reco_arch,
-        min_confidence=p.ocr_min_confidence,
-        rapidocr_models=p.rapidocr_models,
-        upright=upright,
-    )
+    return ocr_from_settings(p.model_copy(update={"ocr_upright_text": upright}))
 
 
 def test_a_slanted_board_line_is_read_upright_not_turned_over() -> None:

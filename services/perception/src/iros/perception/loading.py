@@ -15,7 +15,7 @@ from iros.shared import ade20k
 from iros.shared.config.perception import PerceptionSettings
 from iros.shared.models import ModelNotFound
 
-__all__ = ["ModelNotFound", "build_perception", "load_backends"]
+__all__ = ["ModelNotFound", "build_perception", "load_backends", "ocr_from_settings"]
 
 
 def _segformer_names(segmenter: Segmenter) -> dict[int, str]:
@@ -51,7 +51,12 @@ def load_backends(settings: PerceptionSettings) -> tuple[ImageEncoder, Segmenter
         upsample=settings.segmentation_upsample,
         effnet_ref=settings.effnet_model,
     )
-    ocr = load_ocr(
+    return encoder, segmenter, ocr_from_settings(settings)
+
+
+def ocr_from_settings(settings: PerceptionSettings) -> OcrReader:
+    """The OCR reader the settings name (perception.ocr and its options)."""
+    return load_ocr(
         settings.ocr,
         settings.ocr_model,
         det_arch=settings.doctr_det_arch,
@@ -60,7 +65,6 @@ def load_backends(settings: PerceptionSettings) -> tuple[ImageEncoder, Segmenter
         rapidocr_models=settings.rapidocr_models,
         upright=settings.ocr_upright_text,
     )
-    return encoder, segmenter, ocr
 
 
 def build_perception(settings: PerceptionSettings, clock: Clock) -> Perception:
