@@ -733,7 +733,7 @@ class Trip:
             )
             return self._final(_remembered(p.answer, scene, match, reason))
         s = self._unchanged_since_settled(scene)
-        if s is not None and s.answer.action.kind is ActionKind.FORWARD and action.kind in s.offered:
+        if s is not None and action.kind in s.offered:  # a settled answer is always a Forward
             reason = (
                 f"{why}, but System Two answered Forward at this junction at scene {s.answer.seq} "
                 f"with the {_way(action)} in view, and no sign or new plate since: {s.answer.reason}"

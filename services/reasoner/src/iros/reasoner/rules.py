@@ -348,15 +348,6 @@ def _board_weights(texts: Sequence[OcrText], lines: Mapping[int, Sign]) -> dict[
     return {i: texts[i].confidence * best[root(board_of[i])] for i in lines}
 
 
-def _lines_against(read: Sequence[tuple[float, Sign]], room: Room, ways: Sequence[Direction]) -> list[str]:
-    """The texts of the lines of the goal's floor that point along ``ways`` without it."""
-    return [
-        sign.text.text
-        for _, sign in read
-        if sign.direction in ways and not sign.lists(room) and sign.numbered_like(room)
-    ]
-
-
 def _once_per_line(read: Iterable[tuple[float, Sign]]) -> list[tuple[float, Sign]]:
     """Each line (its rooms and arrow) once, at its best reading's weight: a line read on three
     key frames (now and remembered, as '305-332 ↑' and '305-3321') is one line of a board, and
@@ -431,12 +422,14 @@ def decide(
         # guide, and two wide lines (one a misread: '301-382 ↑' of '301-302 ↑', glass 305 s14)
         # must not outvote it.
         listing = dict.fromkeys(DIRECTIONS, 0.0)
+        against: dict[Direction, list[str]] = {}  # the lines that say the goal is not that way
         for weight, sign in read:
             if not sign.lists(room):
                 # A fragment ('05-20'), or a line the image's side border cuts ('43-322(-' of
                 # '303-322 <-', glass 305 s14), may hide the goal in what is cut off: no cue.
                 if sign.numbered_like(room) and not at_image_edge(sign.text):
                     votes[sign.direction] -= 0.25 * weight  # the goal is not that way
+                    against.setdefault(sign.direction, []).append(sign.text.text)
             elif (sign.names(room) or not named) and weight * sign.specificity() > listing[sign.direction]:
                 listing[sign.direction] = weight * sign.specificity()
                 cited[sign.direction] = (weight, sign)
@@ -494,7 +487,7 @@ def decide(
             # (textureless_b 105 s17: '114-115 ↑', '116-117 ->' at a crossing, walked on into a
             # dead end and out of time; the first junction's overlapping '104-122 <-' and
             # '103-117 ↑' had sent it on).
-            lines = ", ".join(f"'{cited_text}'" for cited_text in _lines_against(read, room, open_dirs))
+            lines = ", ".join(f"'{line}'" for d in open_dirs for line in against.get(d, []))
             return RuleDecision(
                 action_for("back"),
                 f"the board lists every open way ({lines}) and none holds room {room}: it is behind",
