@@ -12,6 +12,9 @@ each rule picks one line; it is right when the room is best reached through that
 - ``end_above``: the range whose highest room is the lowest one not below it,
 - ``ahead``: always the straight-on line (where there is one).
 
+The same counts for the first junction of the trip alone (``first_*``): there nothing was read
+before and no corridor was walked, so the board is all a traveller has.
+
     .venv/bin/python benchmarks/bench_overlapping_ranges.py [--seeds 30] [--json out.json]
 """
 
@@ -59,7 +62,9 @@ def count(seeds: int) -> Counter:
                             spanning = [(r, a) for r, a, _ in lines if r is not None and r.holds(room)]
                             if len(spanning) < 2:
                                 continue
-                            c["cases"] += 1
+                            # the junction the trip starts at: nothing read before it, no way back
+                            first = came == b.spec.start.node
+                            right = {"cases": True}
                             score = {
                                 a: SIGN_SPAN_SCALE / (SIGN_SPAN_SCALE + r.high.number - r.low.number)
                                 for r, a in spanning
@@ -67,10 +72,13 @@ def count(seeds: int) -> Counter:
                             best = max(score, key=lambda a: (score[a], a == "ahead"))
                             if "ahead" in score and score["ahead"] >= (1 - SIGN_TIE) * score[best]:
                                 best = "ahead"
-                            c["narrowest"] += best == turn
-                            c["start_below"] += max(spanning, key=lambda x: x[0].low.number)[1] == turn
-                            c["end_above"] += min(spanning, key=lambda x: x[0].high.number)[1] == turn
-                            c["ahead"] += turn == "ahead"
+                            right["narrowest"] = best == turn
+                            right["start_below"] = max(spanning, key=lambda x: x[0].low.number)[1] == turn
+                            right["end_above"] = min(spanning, key=lambda x: x[0].high.number)[1] == turn
+                            right["ahead"] = turn == "ahead"
+                            for key, ok in right.items():
+                                c[key] += ok
+                                c[f"first_{key}"] += ok and first
     return c
 
 
@@ -83,6 +91,9 @@ def main() -> int:
     rules = ("narrowest", "start_below", "end_above", "ahead")
     print(f"{c['cases']} room x approach cases with two or more lines spanning the room")
     print(markdown_table(["rule", "right", "share"], [[r, c[r], c[r] / max(1, c["cases"])] for r in rules]))
+    print(f"\nof which {c['first_cases']} at the first junction of the trip (approached from the start)")
+    first = [[r, c[f"first_{r}"], c[f"first_{r}"] / max(1, c["first_cases"])] for r in rules]
+    print(markdown_table(["rule", "right", "share"], first))
     if args.json:
         write_json(args.json, {"machine": machine(), "seeds": args.seeds, **c})
     return 0
