@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from iros.shared.messages import OcrText
-from iros.shared.signs import boards, comparable, goal_behind, number_trend, other_traffic
+from iros.shared.signs import boards, comparable, connected, goal_behind, number_trend, other_traffic
 from iros.shared.text import parse_room
 
 pytestmark = pytest.mark.unit
@@ -122,3 +122,9 @@ def test_goal_behind() -> None:
     assert goal_behind(rooms("305", "306"), parse_room("307"), [2.5, 5.3]) is None  # ahead
     # misreads and other floors are not a run
     assert goal_behind(rooms("305", "28", "3061"), parse_room("301")) is None
+
+
+def test_connected_groups_what_pairs_join_even_through_a_chain() -> None:
+    # 0-2 and 2-4 join 0, 2 and 4 though no pair names 0 and 4; 1 and 3 stand alone
+    assert connected(5, [(0, 2), (4, 2)]) == [[0, 2, 4], [1], [3]]
+    assert connected(3, []) == [[0], [1], [2]]

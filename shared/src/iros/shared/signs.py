@@ -25,7 +25,7 @@ with) both use them, so a board means the same to both.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 from iros.shared import text as grammar
 from iros.shared.messages import OcrText
@@ -52,9 +52,10 @@ def _same_board(a: OcrText, b: OcrText) -> bool:
     return gap <= BOARD_GAP * height
 
 
-def boards(texts: Sequence[OcrText]) -> list[list[int]]:
-    """The texts grouped into sign boards (indices into ``texts``; a lone text is its own)."""
-    parent = list(range(len(texts)))
+def connected(n: int, pairs: Iterable[tuple[int, int]]) -> list[list[int]]:
+    """The groups of 0..n-1 that ``pairs`` join, each in ascending order, groups ordered by
+    their first member (union-find; an index no pair names is a group of its own)."""
+    parent = list(range(n))
 
     def root(i: int) -> int:
         while parent[i] != i:
@@ -62,14 +63,19 @@ def boards(texts: Sequence[OcrText]) -> list[list[int]]:
             i = parent[i]
         return i
 
-    for i in range(len(texts)):
-        for j in range(i + 1, len(texts)):
-            if _same_board(texts[i], texts[j]):
-                parent[root(i)] = root(j)
+    for i, j in pairs:
+        parent[root(i)] = root(j)
     groups: dict[int, list[int]] = {}
-    for i in range(len(texts)):
+    for i in range(n):
         groups.setdefault(root(i), []).append(i)
     return list(groups.values())
+
+
+def boards(texts: Sequence[OcrText]) -> list[list[int]]:
+    """The texts grouped into sign boards (indices into ``texts``; a lone text is its own)."""
+    n = len(texts)
+    pairs = ((i, j) for i in range(n) for j in range(i + 1, n) if _same_board(texts[i], texts[j]))
+    return connected(n, pairs)
 
 
 def names_only_passed(text: str, passed: Sequence[grammar.Room]) -> bool:

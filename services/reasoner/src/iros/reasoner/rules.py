@@ -323,29 +323,16 @@ def _board_weights(texts: Sequence[OcrText], lines: Mapping[int, Sign]) -> dict[
     then compared by their ranges alone: textureless_a 205 s15 read its board's '204-221 <-' on
     the right camera only and '202-229 ↑' on the front one as well, and straight on outvoted the
     narrower left the same board had given on the right camera alone (44 m for 16.5)."""
-    groups = signs.boards(texts)
-    board_of = {i: g for g, members in enumerate(groups) for i in members}
-    parent = list(range(len(groups)))
-
-    def root(g: int) -> int:
-        while parent[g] != g:
-            parent[g] = parent[parent[g]]
-            g = parent[g]
-        return g
-
-    seen: dict[tuple[str, str, Direction], int] = {}
-    for i, sign in lines.items():
-        key = (str(sign.low), str(sign.high), sign.direction)
-        if key in seen:
-            parent[root(board_of[i])] = root(seen[key])
-        else:
-            seen[key] = board_of[i]
-    best: dict[int, float] = {}
-    for i in lines:
-        g = root(board_of[i])
-        factor = FRONT_BOARD_WEIGHT if texts[i].camera == "front" else 1.0
-        best[g] = max(best.get(g, 1.0), factor)
-    return {i: texts[i].confidence * best[root(board_of[i])] for i in lines}
+    pairs = [(board[0], i) for board in signs.boards(texts) for i in board[1:]]
+    first: dict[tuple[str, str, Direction], int] = {}
+    for i, sign in lines.items():  # the same line read twice joins its two readings' boards
+        pairs.append((first.setdefault((str(sign.low), str(sign.high), sign.direction), i), i))
+    factor: dict[int, float] = {}
+    for group in signs.connected(len(texts), pairs):
+        members = [i for i in group if i in lines]
+        best = max((FRONT_BOARD_WEIGHT if texts[i].camera == "front" else 1.0 for i in members), default=1.0)
+        factor.update(dict.fromkeys(members, best))
+    return {i: texts[i].confidence * factor[i] for i in lines}
 
 
 def _once_per_line(read: Iterable[tuple[float, Sign]]) -> list[tuple[float, Sign]]:
