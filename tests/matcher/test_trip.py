@@ -599,6 +599,54 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     assert planned_then_at_the_mouth(SETTINGS.model_copy(update={"follow_planned_turns": False}), sign)
 
 
+def test_a_planned_turn_drives_on_until_its_side_is_in_view_and_asks_only_for_new_signs(
+    minilm: CachedEmbedder,
+) -> None:
+    """residential 513 s22: System Two planned the left ('509-518 <-', the left not open yet),
+    then was asked three more times in 3 m, 20 s each: key frames where System One matched
+    straight on and the right but not yet the left, and a line it had been shown already ('501-520 ->', of
+    another traffic's board) counted as new. Straight on matched and the side not open: on up
+    to it; a line System Two was shown: no question; a line it was not shown, or straight on no
+    longer matched: asked."""
+    planning = SETTINGS.model_copy(update={"follow_planned_turns": True})
+
+    def at(trip: Trip, x: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=0.0, yaw=0.0)))
+
+    shown = [ocr("309-318 <-", "right", "right"), ocr("301-320 ->", "right", "right")]
+
+    def planned() -> Trip:
+        trip, request = started(minilm, planning)
+        trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+        at(trip, -3.0, 2.0, "Hold")
+        (think,) = thinks(trip.on_scene(side_branch(1, shown)))
+        plan = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="approach", then=LEFT)
+        trip.on_think_reply(think.request.request_id, plan, None, None)
+        at(trip, -2.0, 3.0)
+        return trip
+
+    trip = planned()
+    right_first = scene(
+        2,
+        [
+            *walls(right=False),
+            fact("floor", "front", "front", "distant", 0.25),
+            fact("floor", "right", "front", "distant", 0.3),
+        ],
+    )  # Forward and CW matched, the planned left's mouth not in view yet
+    effects = trip.on_scene(right_first)
+    (on,) = decisions(effects)
+    assert thinks(effects) == [] and on.action == FORWARD and on.then == LEFT
+    assert "not in view yet" in on.reason
+    effects = trip.on_scene(side_branch(3, shown))  # the same lines again, the left open now
+    assert thinks(effects) == [] and decisions(effects)[0].action == LEFT
+    new_line = [ocr("301-330 ↑", "right", "right")]
+    assert thinks(planned().on_scene(side_branch(4, new_line)))  # not shown: new evidence
+    trip = planned()
+    at(trip, -2.0, 4.0, "Forward")
+    assert thinks(trip.on_scene(scene(5, [*walls(), fact("floor", "front", "front", "distant", 0.02)])))
+
+
 @pytest.mark.parametrize("on", [True, False])
 def test_system_one_does_not_turn_against_what_the_trip_knows(minilm: CachedEmbedder, on: bool) -> None:
     """textureless_a 207 s5: a T's board said right ('206-207 ->'), System Two answered Forward

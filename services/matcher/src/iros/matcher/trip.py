@@ -157,12 +157,14 @@ class _GoalDoor:
 @dataclass(frozen=True)
 class _Plan:
     """System Two's Forward with a turn to follow once that side opens beside the robot
-    (Decision.then): carried out at this junction's later turnovers without asking again."""
+    (Decision.then): carried out at the turnovers after it, within matcher.plan_reach_m,
+    without asking again."""
 
     answer: Decision
     then: Action
-    junction: Junction
     leg: int
+    signs: frozenset[tuple[str, ...]] = frozenset()  # the goal's sign lines it was shown (_sign_keys)
+    at_m: float = 0.0  # the odometer when it was planned (matcher.plan_reach_m)
 
 
 def _remembered(
@@ -318,10 +320,7 @@ class Trip:
         walls = {"left": state.wall_left_m, "right": state.wall_right_m}
         self.walls = {side: m for side, m in walls.items() if m is not None}
         plan = self._plan
-        if plan is not None and (
-            plan.leg != self.memory.leg
-            or (self.pose is not None and self.junctions.near(self.pose) is not plan.junction)
-        ):
+        if plan is not None and not self._within_reach(plan):
             self._plan, self._plan_ended = None, True  # turned (by it or otherwise), or passed by
 
     def on_goal(self, goal: Goal, now: float) -> list[Effect]:
@@ -640,19 +639,19 @@ class Trip:
         self._plan = None
         self._sign_turn = None
         then = decision.then
+        shown = turnover.request.scene.texts  # with the signs the trip memory recalled
+        goal = parse_room(self.destination_text or "")
         if (
             then is not None
             and action.kind is ActionKind.FORWARD
             and then.kind in (ActionKind.CW, ActionKind.CCW)
             and turnover.junction is not None
         ):
-            self._sign_turn = _Plan(
-                decision.model_copy(update={"action": action}), then, turnover.junction, self.memory.leg
-            )
+            answer = decision.model_copy(update={"action": action})
+            keys = _sign_keys(shown, goal)
+            self._sign_turn = _Plan(answer, then, self.memory.leg, keys, self.odometer_m)
             if self.settings.follow_planned_turns:
                 self._plan = self._sign_turn
-        shown = turnover.request.scene.texts  # with the signs the trip memory recalled
-        goal = parse_room(self.destination_text or "")
         signed = _sign_lines(shown)
         settles = (
             self.settings.settle_unchanged_signs and then is None
@@ -672,26 +671,31 @@ class Trip:
             )  # fmt: skip
 
     def _planned(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
-        """The turn System Two planned at this junction, once its side is open beside the robot
+        """The turn System Two planned (within _within_reach), once its side is open beside the robot
         (as the offline reasoner judges it: iros.shared.openings), or Forward up to it while the
-        mouth is still ahead; None (ask) at another place, after a turn, in a protective stop,
-        or when System One does not see that turn as possible any more."""
+        mouth is still ahead (System One matching straight on and not yet the turn, the side not
+        open: residential 513 s22 asked again for each such key frame, 20 s each); None (ask) at
+        another place (out of reach), after a turn, in a protective stop, or when System One sees
+        neither."""
         p = self._plan
         if p is None or self.pose is None or self.blocked_ahead or p.leg != self.memory.leg:
             return None
-        if self.junctions.near(self.pose) is not p.junction:
-            return None
-        if match is None or p.then not in match.actions:
+        if not self._within_reach(p) or match is None:
             return None
         if self._goal_plate(scene):
             return None  # the goal's door in sight: System Two judges the arrival
         way = _way(p.then)
-        if self._sign_elsewhere(scene.texts, way):
-            return None  # a sign line in view sends the goal another way: new evidence, ask
+        if self._sign_elsewhere(scene.texts, way, p.signs):
+            return None  # a sign line in view, not shown then, sends the goal another way: ask
         floor = openings.floor_by_direction(scene.spatial)
         ahead = openings.floor_ahead(scene.spatial)
         still_ahead = openings.opening_ahead(scene.spatial, way) and ahead >= openings.APPROACH_FLOOR
-        if floor[way] < openings.OPEN_FLOOR[way] or still_ahead:
+        if p.then not in match.actions:
+            on = any(a.kind is ActionKind.FORWARD for a in match.actions)
+            if not on or floor[way] >= openings.OPEN_FLOOR[way]:
+                return None
+            action, what = Action(kind=ActionKind.FORWARD), f"the {way} opening not in view yet: on up to it"
+        elif floor[way] < openings.OPEN_FLOOR[way] or still_ahead:
             action, what = Action(kind=ActionKind.FORWARD), f"the {way} opening is still ahead: up to it"
         else:
             action, what = p.then, f"the {way} is open beside the robot now"
@@ -721,12 +725,7 @@ class Trip:
             return None
         here = self.junctions.near(self.pose)
         p = self._sign_turn
-        if (
-            p is not None
-            and p.leg == self.memory.leg
-            and here is p.junction
-            and p.then.kind is not action.kind
-        ):
+        if p is not None and self._within_reach(p) and p.then.kind is not action.kind:
             reason = (
                 f"{why}, but System Two answered at scene {p.answer.seq} to go on and turn "
                 f"{_way(p.then)}: on up to it ({p.answer.reason})"
@@ -744,23 +743,28 @@ class Trip:
             return self._turnover(scene, f"{why}, but the {way} was taken from here before", match)
         return None
 
+    def _within_reach(self, plan: _Plan) -> bool:
+        """A planned turn holds on the leg it was planned on, for matcher.plan_reach_m of
+        odometry: the sign that asked for it is read 3-6 m before the side opens, farther than
+        the junction memory's radius from that turnover (office A308 s21 planned its left 4.3 m
+        before the mouth, lost the plan at 3 m and stopped twice more for System Two)."""
+        return plan.leg == self.memory.leg and self.odometer_m - plan.at_m <= self.settings.plan_reach_m
+
     def _goal_plate(self, scene: SceneDescription) -> bool:
         """The goal's door plate is read in the scene (where it is, System Two decides)."""
         goal = self.destination_text
         return goal is not None and any(grammar.names_room(t.text, goal) for t in scene.texts)
 
-    def _sign_elsewhere(self, texts: list[OcrText], way: str) -> bool:
-        """A sign line in view lists the goal with an arrow other than ``way``."""
+    def _sign_elsewhere(
+        self, texts: list[OcrText], way: str, shown: frozenset[tuple[str, ...]] = frozenset()
+    ) -> bool:
+        """A sign line in view lists the goal with an arrow other than ``way``, and it is not
+        one System Two was ``shown`` (its _sign_keys) when it planned: residential 513 s22 asked
+        four times in 3 m (20 s each) on the approach to one turn, twice for a line it had seen."""
         goal = parse_room(self.destination_text or "")
         if goal is None:
             return False
-        for t in texts:
-            r = grammar.read(t.text)
-            if r.arrow is None or r.arrow == way:
-                continue
-            if r.lists(goal):
-                return True
-        return False
+        return any(key[-1] != way for key in _sign_keys(texts, goal) - shown)
 
     def _settled_answer(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
         """System Two's Forward again for a turnover at the junction it settled: the same place

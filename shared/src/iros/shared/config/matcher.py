@@ -187,6 +187,15 @@ class MatcherSettings(Settings):
         "headline eval (iros eval --presets all --seeds 0,1,2) it saved 4 of 125 System Two calls "
         "and no time to arrive once doors were placed by the side wall",
     )
+    plan_reach_m: float = Field(
+        default=8.0,
+        gt=0.0,
+        le=30.0,
+        description="a turn System Two planned (follow_planned_turns; also what System One's lone "
+        "turns are checked against) holds for this many metres of odometry on the leg it was "
+        "planned on: its sign is read 3-6 m before the side opens, and a plan kept only within "
+        "junction_radius_m of that turnover ended before the mouth (office A308 s21: 4.3 m)",
+    )
     dead_end_approach_m: float | None = Field(
         default=1.0,
         gt=0.0,
