@@ -478,8 +478,9 @@ def test_a_signed_junction_answered_forward_is_crossed_while_no_new_line_is_read
     a metre on each stopped the robot for another 20 s answer on the same board. The same lines
     again (OCR's '(-' for '<-', the board now out of view and recalled, or lines that do not
     list the goal) take that answer; a line naming the goal's way anew asks, and so does an
-    answer with a turn to follow (Forward up to a mouth, then the turn)."""
-    trip, request = started(minilm)
+    answer with a turn to follow (Forward up to a mouth, then the turn), where the matcher does
+    not carry planned turns out itself (matcher.follow_planned_turns off)."""
+    trip, request = started(minilm, SETTINGS.model_copy(update={"follow_planned_turns": False}))
     trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
     trip.on_executor_state(ExecutorState(stamp=2.0, state="Hold", pose=Pose2D(x=-1.0, y=0.0, yaw=0.0)))
     board = [ocr("301-310 ↑", "front", "front"), ocr("311-320 <-", "front", "left")]
@@ -599,6 +600,42 @@ def test_a_turn_system_two_planned_is_carried_out_when_its_side_opens(minilm: Ca
     assert planned_then_at_the_mouth(SETTINGS.model_copy(update={"follow_planned_turns": False}), sign)
 
 
+@pytest.mark.parametrize(("planned_at", "asked"), [(-4.3, False), (-9.0, True)])
+def test_a_planned_turn_holds_by_odometry_not_by_the_junction_radius(
+    minilm: CachedEmbedder, planned_at: float, asked: bool
+) -> None:
+    """office A308 s21: its sign's left was planned 4.3 m before the mouth, beyond the junction
+    memory's 3 m, and the plan was dropped there: two more 20 s asks, and the time ran out 4.6 m
+    from the door. A plan holds for matcher.plan_reach_m (8 m) of the way driven on its leg; a
+    mouth farther on than that is asked about, and System Two hears the plan is over."""
+    from iros.shared import text as grammar
+
+    planning = SETTINGS.model_copy(update={"follow_planned_turns": True})
+    assert planning.junction_radius_m < 4.3 < planning.plan_reach_m < 9.0
+    trip, request = started(minilm, planning)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=0.0, yaw=0.0)))
+
+    sign = [ocr("A308-A328 <-", "right", "right")]
+    at(planned_at, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1, sign)))
+    plan = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="approach", then=LEFT)
+    trip.on_think_reply(think.request.request_id, plan, None, None)
+    steps = round(-planned_at / 0.5)
+    for i in range(steps):  # driven up to the mouth, half a metre per state
+        at(planned_at + 0.5 * i, 3.0 + 0.5 * i)
+    at(0.0, 30.0)
+    effects = trip.on_scene(side_branch(3, sign))
+    if not asked:
+        (turn,) = decisions(effects)
+        assert thinks(effects) == [] and turn.action == LEFT and "planned at scene 1" in turn.reason
+        return
+    (again,) = thinks(effects)
+    assert grammar.PLAN_ENDED_NOTE in again.request.scene.notes
+
+
 def test_a_planned_turn_drives_on_until_its_side_is_in_view_and_asks_only_for_new_signs(
     minilm: CachedEmbedder,
 ) -> None:
@@ -655,7 +692,9 @@ def test_system_one_does_not_turn_against_what_the_trip_knows(minilm: CachedEmbe
     of time). With matcher.system_one_turns_follow_memory, System One's lone turn against System
     Two's sign turn is Forward, and one into a way taken from this junction asks System Two;
     without it, both turns are taken as before."""
-    settings = SETTINGS.model_copy(update={"system_one_turns_follow_memory": on})
+    settings = SETTINGS.model_copy(
+        update={"system_one_turns_follow_memory": on, "follow_planned_turns": False}
+    )  # System Two answers each turnover here (a planned turn carried out: the planned-turn tests)
     trip, request = started(minilm, settings)
     trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
 
