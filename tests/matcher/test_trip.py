@@ -684,6 +684,62 @@ def test_a_planned_turn_drives_on_until_its_side_is_in_view_and_asks_only_for_ne
     assert thinks(trip.on_scene(scene(5, [*walls(), fact("floor", "front", "front", "distant", 0.02)])))
 
 
+@pytest.mark.parametrize("limit", [1.5, None])
+def test_a_planned_turn_whose_side_the_junction_lacks_was_another_traffics_board(
+    minilm: CachedEmbedder, limit: float | None
+) -> None:
+    """office A307 s19: 'A301-A307 ->' hung on the right wall across from a left-only junction's
+    mouth (the board of those coming out of it); System Two planned the right, the robot crossed
+    that junction (the left opened and closed again, the right never did), and the plan, then the
+    recalled line, turned it into the next junction's right, away from the goal. With
+    matcher.plan_side_missing_m the crossing ends the plan: the next junction is asked about,
+    with the line left out and a note saying why; without it, the plan turns there."""
+    from iros.shared import text as grammar
+
+    settings = SETTINGS.model_copy(update={"follow_planned_turns": True, "plan_side_missing_m": limit})
+    trip, request = started(minilm, settings)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+
+    def at(x: float, stamp: float, state: str = "Forward") -> None:
+        trip.on_executor_state(ExecutorState(stamp=stamp, state=state, pose=Pose2D(x=x, y=0.0, yaw=0.0)))
+
+    board = [ocr("301-307 ->", "right", "right")]
+    at(-3.0, 2.0, "Hold")
+    (think,) = thinks(trip.on_scene(side_branch(1, board)))
+    plan = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="approach", then=RIGHT)
+    trip.on_think_reply(think.request.request_id, plan, None, None)
+    for seq, x in ((2, 0.0), (3, 1.0)):  # beside the left mouth: on, as planned
+        at(x, 2.0 + seq)
+        effects = trip.on_scene(side_branch(seq, board))
+        assert thinks(effects) == [] and decisions(effects)[0].action == FORWARD
+    at(2.2, 6.0)
+    trip.on_scene(corridor(4))  # the left closed again, the right never opened: crossed
+    at(4.0, 7.0)
+    right_branch = scene(
+        5,
+        [
+            *walls(right=False),
+            fact("floor", "front", "front", "distant", 0.25),
+            fact("floor", "right", "front", "distant", 0.3),
+        ],
+        board,
+    )
+    effects = trip.on_scene(right_branch)
+    if limit is None:
+        (turn,) = decisions(effects)
+        assert thinks(effects) == [] and turn.action == RIGHT and "planned at scene 1" in turn.reason
+        return
+    (asked,) = thinks(effects)
+    notes = asked.request.scene.notes
+    assert grammar.PLAN_ENDED_NOTE in notes
+    assert any("'301-307 ->' sent the goal right" in n and "opened on the left only" in n for n in notes)
+    assert [t.text for t in asked.request.scene.texts] == []  # neither in view nor recalled
+    trip.on_think_reply(asked.request.request_id, None, None, None)
+    at(4.5, 8.0)
+    (again,) = thinks(trip.on_scene(right_branch.model_copy(update={"seq": 6, "stamp": 106.0})))
+    assert not any("sent the goal" in n for n in again.request.scene.notes)  # told once
+
+
 @pytest.mark.parametrize("on", [True, False])
 def test_system_one_does_not_turn_against_what_the_trip_knows(minilm: CachedEmbedder, on: bool) -> None:
     """textureless_a 207 s5: a T's board said right ('206-207 ->'), System Two answered Forward

@@ -389,6 +389,17 @@ PLAN_ENDED_NOTE = f"{MEMORY_NOTE}: the turn planned at the last junction is done
 WAYS = ("forward", "left", "right", "back")
 
 
+def side_missing_note(lines: Sequence[str], way: str, other: str) -> str:
+    """The sign lines a planned turn followed, left out: the junction crossed since opened on
+    the ``other`` side only, so they hang across from that side corridor's mouth (a board for
+    the traffic coming out of it) and their ``way`` is not this corridor's."""
+    listed = ", ".join(f"'{t}'" for t in lines)
+    return (
+        f"{MEMORY_NOTE}: {listed} sent the goal {way}, but the junction just crossed opened on the "
+        f"{other} only: a board for the traffic coming out of that side, left out"
+    )
+
+
 # The executor's protective stop, told to System Two: the floor a camera sees ahead can be a
 # wall at arm's length (after a recovery), and "Forward" would only push into it again.
 BLOCKED_NOTE = "Safety: the way ahead is blocked (ultrasonic range under the stop distance)"

@@ -47,6 +47,25 @@ class Sighting:
     at_m: float | None = None
 
 
+def sign_keys(texts: list[OcrText], goal: grammar.Room | None) -> frozenset[tuple[str, ...]]:
+    """What the sign lines among ``texts`` say of the goal's way, as (range or room, arrow):
+    only lines with an arrow whose range holds the goal or that name it (any line with an
+    arrow when the goal is not a room number). The same line read again, on another key frame
+    or in OCR's other spelling of its arrow ('(-' for '<-'), is the same pair."""
+    out: set[tuple[str, ...]] = set()
+    for t in texts:
+        r = grammar.read(t.text)
+        if r.arrow is None:
+            continue
+        spans = [s for s in r.ranges if goal is None or s.holds(goal)]
+        rooms = [m for m in r.rooms if goal is None or m.same_room(goal)]
+        out.update((str(s.low), str(s.high), r.arrow) for s in spans)
+        out.update((str(m), r.arrow) for m in rooms)
+        if goal is None and not spans and not rooms:
+            out.add((r.text, r.arrow))
+    return frozenset(out)
+
+
 PASSING_CAMERAS = ("left", "right")  # a plate read beside the robot is passed; one ahead is not yet
 
 
@@ -67,6 +86,8 @@ class TripMemory:
     door: DoorGeometry | None = None
     leg_start_m: float = 0.0  # the odometer when this leg began
     entered_by: str | None = None  # the sign line (as read) this leg's turn followed (on_turn_done)
+    # sign lines (sign_keys) found to be another traffic's on this leg (dismiss): left out
+    dismissed: set[tuple[str, ...]] = field(default_factory=set)
 
     def on_odometry(self, driven_m: float) -> None:
         self.odometer_m = driven_m
@@ -104,6 +125,7 @@ class TripMemory:
         sends the goal that way is kept as what this corridor was entered by (recall's note)."""
         self.entered_by = self._sign_for(way, goal) if way in ("left", "right") and goal else None
         self.leg += 1
+        self.dismissed = set()
         self.leg_start_m = self.odometer_m
 
     def _sign_for(self, way: str, goal: grammar.Room) -> str | None:
@@ -116,12 +138,22 @@ class TripMemory:
                 return s.text.text
         return None
 
+    def dismiss(self, keys: set[tuple[str, ...]] | frozenset[tuple[str, ...]]) -> None:
+        """Sign lines (sign_keys) found on this leg to be a board for another way's traffic
+        (matcher.plan_side_missing_m): left out of the scenes and of what is recalled, until the
+        next turn."""
+        self.dismissed |= set(keys)
+
+    def _dismissed(self, text: OcrText) -> bool:
+        return bool(self.dismissed) and bool(sign_keys([text], None) & self.dismissed)
+
     def _this_leg(self, now: float) -> list[Sighting]:
         return [
             s
             for s in self.sightings
             if s.leg == self.leg
             and s.stamp <= now
+            and not (s.kind == "sign" and self._dismissed(s.text))
             and (now - self.keep_s <= s.stamp or self.odometer_m - s.driven_m < self.keep_m)
         ]
 
@@ -130,7 +162,7 @@ class TripMemory:
         reading's text: earlier key frames first, then within one key frame the larger text (the
         nearer board). Only arrows OCR read as marks (glyph or ASCII) count, not a word."""
         seen = [(s.stamp, s.text) for s in self._this_leg(scene.stamp) if s.kind == "sign"]
-        seen += [(scene.stamp, t) for t in scene.texts]
+        seen += [(scene.stamp, t) for t in scene.texts if not self._dismissed(t)]
         seen.sort(key=lambda item: (item[0], item[1].box[1] - item[1].box[3]))
         out: dict[tuple[str, str], tuple[str, str]] = {}
         for _, t in seen:
@@ -145,12 +177,15 @@ class TripMemory:
         """``scene`` without the sign lines whose rooms were read with another arrow before
         (first_arrows): approaching a junction one reads the board that faces one first, and
         nearer; the same range with another arrow, read later or smaller, is on a board for
-        another way's traffic (the far wall of a T, the wall opposite a side corridor). Call it
-        before :meth:`on_scene`, so the line left out is not remembered either."""
+        another way's traffic (the far wall of a T, the wall opposite a side corridor); and
+        without the lines dismissed on this leg (:meth:`dismiss`). Call it before
+        :meth:`on_scene`, so the line left out is not remembered either."""
         first = self.first_arrows(scene)
         kept: list[OcrText] = []
         notes: list[str] = []
         for t in scene.texts:
+            if self._dismissed(t):
+                continue  # told once, when it was dismissed (the matcher's note)
             reading = grammar.read(t.text)
             other = next(
                 (
@@ -170,7 +205,7 @@ class TripMemory:
                 )
                 continue
             kept.append(t)
-        if not notes:
+        if not notes and len(kept) == len(scene.texts):
             return scene
         merged = [n[:512] for n in [*scene.notes, *notes]][-32:]
         return scene.model_copy(update={"texts": kept, "notes": merged})

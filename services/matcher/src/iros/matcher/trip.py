@@ -28,7 +28,7 @@ from iros.matcher.arrival import destination_from_goal
 from iros.matcher.decide import IDLE, Verdict, system_one
 from iros.matcher.embedding import TextEmbedder
 from iros.matcher.matching import CompiledTable, MatchResult, compile_table
-from iros.matcher.memory import Junction, JunctionMemory, TripMemory, relative_way
+from iros.matcher.memory import Junction, JunctionMemory, TripMemory, relative_way, sign_keys
 from iros.shared import openings, signs
 from iros.shared import text as grammar
 from iros.shared.config import MatcherSettings
@@ -139,7 +139,7 @@ class _Settled:
     junction: Junction
     leg: int
     plates: frozenset[str]  # room ids of the plates System Two was shown
-    signs: frozenset[tuple[str, ...]] = frozenset()  # the sign lines it was shown (_sign_keys)
+    signs: frozenset[tuple[str, ...]] = frozenset()  # the sign lines it was shown (sign_keys)
     offered: frozenset[ActionKind] = frozenset()  # the actions the turnover's scene matched
 
 
@@ -163,8 +163,9 @@ class _Plan:
     answer: Decision
     then: Action
     leg: int
-    signs: frozenset[tuple[str, ...]] = frozenset()  # the goal's sign lines it was shown (_sign_keys)
+    signs: frozenset[tuple[str, ...]] = frozenset()  # the goal's sign lines it was shown (sign_keys)
     at_m: float = 0.0  # the odometer when it was planned (matcher.plan_reach_m)
+    shown: tuple[OcrText, ...] = ()  # the texts System Two was shown (for a note naming the lines)
 
 
 def _remembered(
@@ -190,25 +191,6 @@ def _way(action: Action) -> str:
 def _sign_lines(texts: list[OcrText]) -> bool:
     """Whether any text reads as a sign line: an arrow, or a room range whose arrow was lost."""
     return any((r := grammar.read(t.text)).arrow is not None or r.ranges for t in texts)
-
-
-def _sign_keys(texts: list[OcrText], goal: Room | None) -> frozenset[tuple[str, ...]]:
-    """What the sign lines among ``texts`` say of the goal's way, as (range or room, arrow):
-    only lines with an arrow whose range holds the goal or that name it (any line with an
-    arrow when the goal is not a room number). The same line read again, on another key frame
-    or in OCR's other spelling of its arrow ('(-' for '<-'), is the same pair."""
-    out: set[tuple[str, ...]] = set()
-    for t in texts:
-        r = grammar.read(t.text)
-        if r.arrow is None:
-            continue
-        spans = [s for s in r.ranges if goal is None or s.holds(goal)]
-        rooms = [m for m in r.rooms if goal is None or m.same_room(goal)]
-        out.update((str(s.low), str(s.high), r.arrow) for s in spans)
-        out.update((str(m), r.arrow) for m in rooms)
-        if goal is None and not spans and not rooms:
-            out.add((r.text, r.arrow))
-    return frozenset(out)
 
 
 def _plate_rooms(texts: list[OcrText], goal: Room | None) -> frozenset[str]:
@@ -276,6 +258,9 @@ class Trip:
         self._sign_turn: _Plan | None = None  # the same, kept whatever follow_planned_turns says
         self._turn_from_yaw: float | None = None  # the heading when the executor's turn began
         self._plan_ended = False  # told to System Two with the next turnover
+        self._side_missing: str | None = None  # ... and why, when its sign was another traffic's
+        self._other_side_at_m: float | None = None  # where the other side opened beside (plan)
+        self._plan_side_seen = False  # the planned side was seen open since the plan
 
     def _new_memory(self) -> TripMemory:
         memory = TripMemory(
@@ -344,6 +329,7 @@ class Trip:
         self._plan = None
         self._sign_turn = None
         self._plan_ended = False
+        self._side_missing = None
         self.health = f"degraded: waiting for the condition-action table of goal {goal.id}; turnovers only"
         return [self._request_table()]
 
@@ -430,6 +416,7 @@ class Trip:
             return [Rejected("empty_scene", f"scene {scene.seq} has no spatial facts and no text")]
         self._last_scene_seq = scene.seq
         if not self.view_in_motion:
+            self._check_plan_side(scene)
             scene = self.memory.consistent(scene)  # another way's board: left out (memory.py)
             self.memory.on_scene(scene, self.walls)
         if self.view_in_motion and self.settings.pause_while_turning:
@@ -648,8 +635,9 @@ class Trip:
             and turnover.junction is not None
         ):
             answer = decision.model_copy(update={"action": action})
-            keys = _sign_keys(shown, goal)
-            self._sign_turn = _Plan(answer, then, self.memory.leg, keys, self.odometer_m)
+            keys = sign_keys(shown, goal)
+            self._sign_turn = _Plan(answer, then, self.memory.leg, keys, self.odometer_m, tuple(shown))
+            self._other_side_at_m, self._plan_side_seen = None, False
             if self.settings.follow_planned_turns:
                 self._plan = self._sign_turn
         signed = _sign_lines(shown)
@@ -666,9 +654,41 @@ class Trip:
         ):
             self._settled = _Settled(
                 decision.model_copy(update={"action": action}), turnover.junction, self.memory.leg,
-                _plate_rooms(shown, goal), _sign_keys(shown, goal),
+                _plate_rooms(shown, goal), sign_keys(shown, goal),
                 frozenset(a.kind for a in turnover.match.actions) if turnover.match else frozenset(),
             )  # fmt: skip
+
+    def _check_plan_side(self, scene: SceneDescription) -> None:
+        """End a sign's planned turn whose side did not open at the junction the robot crossed
+        (matcher.plan_side_missing_m): the other side opened beside the robot, it drove that far
+        on from there, the side closed again, and the planned side never opened. A board hung
+        across from a side corridor's mouth is for the traffic coming out of it, and its arrows
+        are not this corridor's (office A307 s19: 'A301-A307 ->' on the wall across from a
+        left-only junction's mouth was followed through it, and the plan carried on to the next
+        junction's right). The lines that sent the goal that way are left out on this leg, the
+        plan ends, and the next turnover says why."""
+        p, limit = self._sign_turn, self.settings.plan_side_missing_m
+        if p is None or limit is None or self._plan_side_seen or not self._within_reach(p):
+            return
+        way = _way(p.then)
+        other = "left" if way == "right" else "right"
+        floor = openings.floor_by_direction(scene.spatial)
+        if floor[way] >= openings.OPEN_FLOOR[way]:
+            self._plan_side_seen = True  # its junction: the turn is System One's and the plan's
+            return
+        if floor[other] >= openings.OPEN_FLOOR[other]:
+            if not openings.opening_ahead(scene.spatial, other) and self._other_side_at_m is None:
+                self._other_side_at_m = self.odometer_m
+            return  # ahead or beside: not crossed yet
+        if self._other_side_at_m is None or self.odometer_m - self._other_side_at_m < limit:
+            return
+        lines = frozenset(k for k in p.signs if k[-1] == way)
+        self.memory.dismiss(lines)
+        named = [t.text for t in p.shown if sign_keys([t], None) & lines]
+        self._side_missing = grammar.side_missing_note(named or ["-".join(k[:-1]) for k in lines], way, other)
+        self._sign_turn, self._plan_ended = None, True  # a reasoner keeping the plan drops it
+        if self._plan is p:
+            self._plan = None
 
     def _planned(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
         """The turn System Two planned (within _within_reach), once its side is open beside the robot
@@ -759,12 +779,12 @@ class Trip:
         self, texts: list[OcrText], way: str, shown: frozenset[tuple[str, ...]] = frozenset()
     ) -> bool:
         """A sign line in view lists the goal with an arrow other than ``way``, and it is not
-        one System Two was ``shown`` (its _sign_keys) when it planned: residential 513 s22 asked
+        one System Two was ``shown`` (its sign_keys) when it planned: residential 513 s22 asked
         four times in 3 m (20 s each) on the approach to one turn, twice for a line it had seen."""
         goal = parse_room(self.destination_text or "")
         if goal is None:
             return False
-        return any(key[-1] != way for key in _sign_keys(texts, goal) - shown)
+        return any(key[-1] != way for key in sign_keys(texts, goal) - shown)
 
     def _settled_answer(self, scene: SceneDescription, match: MatchResult | None) -> Decision | None:
         """System Two's Forward again for a turnover at the junction it settled: the same place
@@ -796,7 +816,7 @@ class Trip:
         if self.junctions.near(self.pose) is not s.junction or self._goal_plate(scene):
             return None
         goal = parse_room(self.destination_text or "")
-        if _sign_keys([*scene.texts, *self.memory.recalled_signs(scene)], goal) - s.signs:
+        if sign_keys([*scene.texts, *self.memory.recalled_signs(scene)], goal) - s.signs:
             return None
         if _plate_rooms(scene.texts, goal) - s.plates:
             return None
@@ -833,6 +853,9 @@ class Trip:
         if self._plan_ended:
             notes.append(grammar.PLAN_ENDED_NOTE)
             self._plan_ended = False
+        if self._side_missing is not None:
+            notes.append(self._side_missing)
+            self._side_missing = None
         if self.blocked_ahead:
             notes.append(grammar.BLOCKED_NOTE)
         elif self.range_ahead_m is not None:

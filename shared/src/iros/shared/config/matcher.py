@@ -197,6 +197,18 @@ class MatcherSettings(Settings):
         "planned on: its sign is read 3-6 m before the side opens, and a plan kept only within "
         "junction_radius_m of that turnover ended before the mouth (office A308 s21: 4.3 m)",
     )
+    plan_side_missing_m: float | None = Field(
+        default=1.5,
+        gt=0.0,
+        le=10.0,
+        description="a turn planned on a sign (Decision.then) whose side did not open while the robot "
+        "crossed a junction that opened on the other side only, this many metres of odometry past "
+        "where that side opened beside it: the sign hangs across from that side corridor's mouth, "
+        "the board of the traffic coming out of it (office A307 s19, textureless_b 106 s25 followed "
+        "'A301-A307 ->' through a left-only junction into the next one's right). Its lines are left "
+        "out on this leg and the next turnover tells System Two why; None: plans end by "
+        "plan_reach_m alone",
+    )
     dead_end_approach_m: float | None = Field(
         default=1.0,
         gt=0.0,
