@@ -471,6 +471,30 @@ def test_a_junction_stays_unsettled_where_a_person_would_look_again(
     assert thinks(trip.on_scene(side_branch(2, later))), case
 
 
+@pytest.mark.parametrize("reopen", [False, True])
+def test_new_plates_do_not_reopen_a_junction_settled_on_a_sign(minilm: CachedEmbedder, reopen: bool) -> None:
+    """office A307 s19: 'A301-307 ↑' answered Forward, and door plates seen through the side
+    mouth while crossing (none the goal's) asked four times in 2 m, 20 s each, for the same
+    answer: a sign listing the goal decides before door numbers. With
+    matcher.plates_reopen_signed_answers the new plate asks again."""
+    settings = SETTINGS.model_copy(
+        update={"follow_planned_turns": False, "plates_reopen_signed_answers": reopen}
+    )
+    trip, request = started(minilm, settings)
+    trip.on_table_reply(request.request.request_id, TURNS, None, now=1.0)
+    trip.on_executor_state(ExecutorState(stamp=2.0, state="Hold", pose=Pose2D(x=-1.0, y=0.0, yaw=0.0)))
+    board = [ocr("301-310 ↑", "front", "front")]
+    (think,) = thinks(trip.on_scene(side_branch(1, board)))
+    answer = Decision(seq=1, stamp=2.0, action=FORWARD, source="system2", reason="sign: forward")
+    trip.on_think_reply(think.request.request_id, answer, None, None)
+    trip.on_executor_state(ExecutorState(stamp=3.0, state="Forward", pose=Pose2D(x=0.0, y=0.0, yaw=0.0)))
+    effects = trip.on_scene(side_branch(2, [plate("left", 2.0, text="304")]))
+    assert bool(thinks(effects)) is reopen
+    if not reopen:
+        (again,) = decisions(effects)
+        assert again.action == FORWARD and "answered at scene 1" in again.reason
+
+
 def test_a_signed_junction_answered_forward_is_crossed_while_no_new_line_is_read(
     minilm: CachedEmbedder,
 ) -> None:

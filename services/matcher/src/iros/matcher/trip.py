@@ -809,7 +809,8 @@ class Trip:
     def _unchanged_since_settled(self, scene: SceneDescription) -> _Settled | None:
         """System Two's settled Forward, while nothing it was not shown has come up: the same
         junction (junction memory) on the same leg, the way ahead not blocked, no goal plate, no
-        sign line (in view or recalled) and no plate it was not shown. None: ask again."""
+        sign line (in view or recalled) and no plate it was not shown (where it answered on a sign:
+        matcher.plates_reopen_signed_answers). None: ask again."""
         s = self._settled
         if s is None or self.pose is None or self.blocked_ahead or s.leg != self.memory.leg:
             return None
@@ -818,7 +819,8 @@ class Trip:
         goal = parse_room(self.destination_text or "")
         if sign_keys([*scene.texts, *self.memory.recalled_signs(scene)], goal) - s.signs:
             return None
-        if _plate_rooms(scene.texts, goal) - s.plates:
+        signed_only = s.signs and not self.settings.plates_reopen_signed_answers
+        if not signed_only and _plate_rooms(scene.texts, goal) - s.plates:
             return None
         return s
 

@@ -170,6 +170,15 @@ class MatcherSettings(Settings):
         "show no sign line it was not shown (the same range or room with the same arrow, in view "
         "or recalled by the trip memory); a line read anew, or another arrow, asks again",
     )
+    plates_reopen_signed_answers: bool = Field(
+        default=False,
+        description="a door plate read anew (not the goal's) asks System Two again at a junction "
+        "settled on a sign (settle_unchanged_signs). Off: it does not; a sign listing the goal "
+        "decides before door numbers in the rule reasoner, and plates seen through a side mouth "
+        "while crossing asked for the same answer a metre apart (office A307 s19: four 20 s asks "
+        "on 'A301-307 ↑' in 2 m). A signless junction's settled answer is asked again on a new "
+        "plate either way (its numbers are the only cue there)",
+    )
     system_one_turns_follow_memory: bool = Field(
         default=True,
         description="System One's turn on one matched row (no turnover) is not taken where the trip "
