@@ -272,3 +272,21 @@ def test_the_corridor_entered_by_a_signs_turn_remembers_that_sign() -> None:
     memory.on_scene(scene(6, [text("110-120 <-", camera="right")]))
     memory.on_turn_done("left", goal)  # a sign for other rooms
     assert entered_from_notes(memory.recall(scene(7, [])).notes) is None
+
+
+def test_at_the_junction_just_turned_at_the_entered_ranges_sideways_board_is_another_ways() -> None:
+    """residential 510 s26: turned left on '502-518 <-'; beside the mouth the right camera read
+    '502-518 ->', the board of the traffic arriving from ahead (its right is this corridor), and
+    the robot turned right again. Within entered_within_m of the turn that line is left out with
+    a note; the same range straight on is kept, and farther on a sideways line is kept too."""
+    goal = parse_room("510")
+    memory = TripMemory(keep_s=30.0, entered_within_m=3.0)
+    memory.on_scene(scene(1, [text("502-518 <-", camera="right"), text("504-506 ↑", camera="right")]))
+    memory.on_turn_done("left", goal)
+    beside = scene(2, [text("502-518 ->", camera="right"), text("501 ↑", camera="right")])
+    kept = memory.consistent(beside)
+    assert [t.text for t in kept.texts] == ["501 ↑"]
+    assert any("'502-518 ->'" in n and "'502-518 <-'" in n and "another way" in n for n in kept.notes)
+    assert [t.text for t in memory.consistent(scene(3, [text("502-518 ↑")])).texts] == ["502-518 ↑"]
+    memory.on_odometry(memory.leg_start_m + 3.5)
+    assert [t.text for t in memory.consistent(scene(4, [text("502-518 ->")])).texts] == ["502-518 ->"]

@@ -86,6 +86,9 @@ class TripMemory:
     door: DoorGeometry | None = None
     leg_start_m: float = 0.0  # the odometer when this leg began
     entered_by: str | None = None  # the sign line (as read) this leg's turn followed (on_turn_done)
+    # the entered-by line's range, sent sideways on a board read this near the turn, is another
+    # traffic's board at the junction just turned at (consistent; the junction memory's radius)
+    entered_within_m: float = 3.0
     # sign lines (sign_keys) found to be another traffic's on this leg (dismiss): left out
     dismissed: set[tuple[str, ...]] = field(default_factory=set)
 
@@ -177,16 +180,29 @@ class TripMemory:
         """``scene`` without the sign lines whose rooms were read with another arrow before
         (first_arrows): approaching a junction one reads the board that faces one first, and
         nearer; the same range with another arrow, read later or smaller, is on a board for
-        another way's traffic (the far wall of a T, the wall opposite a side corridor); and
-        without the lines dismissed on this leg (:meth:`dismiss`). Call it before
+        another way's traffic (the far wall of a T, the wall opposite a side corridor); without
+        the lines sending the rooms this leg was entered by sideways near the turn
+        (_entered_ranges), and the lines dismissed on this leg (:meth:`dismiss`). Call it before
         :meth:`on_scene`, so the line left out is not remembered either."""
         first = self.first_arrows(scene)
+        entered = self._entered_ranges()
         kept: list[OcrText] = []
         notes: list[str] = []
         for t in scene.texts:
             if self._dismissed(t):
                 continue  # told once, when it was dismissed (the matcher's note)
             reading = grammar.read(t.text)
+            if (
+                reading.kind == "sign"
+                and reading.arrow in ("left", "right")
+                and any((str(span.low), str(span.high)) in entered for span in reading.ranges)
+            ):
+                notes.append(
+                    f"{MEMORY_NOTE}: '{t.text}' ({t.camera} camera) sends the rooms of '{self.entered_by}', "
+                    f"which this corridor was just entered by, {reading.arrow}: a board at that junction "
+                    "for another way's traffic, left out"
+                )
+                continue
             other = next(
                 (
                     first[key][0]
@@ -209,6 +225,16 @@ class TripMemory:
             return scene
         merged = [n[:512] for n in [*scene.notes, *notes]][-32:]
         return scene.model_copy(update={"texts": kept, "notes": merged})
+
+    def _entered_ranges(self) -> set[tuple[str, str]]:
+        """The room ranges of the sign line this leg's turn followed, while the robot is within
+        entered_within_m of that turn: at the junction it turned at, a board sending the same
+        rooms sideways is for those arriving by another branch (residential 510 s26 turned left
+        on '502-518 <-', read '502-518 ->' on the westbound board beside the mouth, and turned
+        right again, back into the corridor it had chosen against)."""
+        if self.entered_by is None or self.odometer_m - self.leg_start_m >= self.entered_within_m:
+            return set()
+        return {(str(span.low), str(span.high)) for span in grammar.read(self.entered_by).ranges}
 
     def recalled_signs(self, scene: SceneDescription) -> list[OcrText]:
         """Signs read earlier on this leg that the scene does not show (newest reading of each)."""

@@ -268,6 +268,7 @@ class Trip:
             keep_m=self.settings.memory_m,
             door=door_geometry(self.settings),
             leg_start_m=self.odometer_m,
+            entered_within_m=self.settings.junction_radius_m,
         )
         memory.on_odometry(self.odometer_m)
         return memory
