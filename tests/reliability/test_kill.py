@@ -13,6 +13,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from iros.shared.messages import ActionKind
 from tests.reliability.figures import report
 from tests.reliability.harness import (
     SERVICES,
@@ -66,13 +67,33 @@ def _arrived(stack: FaultStack) -> bool:
     return state is not None and state.phase == "arrived"
 
 
-def _first_turnover_after(stack: FaultStack, since: float) -> float:
-    def turnover_times() -> list[float]:
-        with stack.observed.lock:
-            return [t for t, d in stack.observed.decisions if t >= since and d.turnover]
+STILL = frozenset({ActionKind.HOLD, ActionKind.IDLE, ActionKind.ESTOP})  # decisions that keep it stopped
 
-    wait_for(turnover_times, 90.0, "a turnover after the reasoner died")
-    return min(turnover_times())
+
+def _first_unanswered_turnover_after(stack: FaultStack, since: float, window: float) -> float:
+    """The first turnover after ``since`` that no final motion decision followed within ``window``.
+    A turnover System One moves on from at the next key frame (it matches one action again, or
+    the trip's memory answers: a junction System Two settled, a turn it planned) needs no System
+    Two, and the robot rightly drives on; the one that waits for System Two must stop it."""
+
+    def first() -> float | None:
+        with stack.observed.lock:
+            seen = [
+                (t, d.turnover, d.action.kind in STILL) for t, d in stack.observed.decisions if t >= since
+            ]
+        for t, turnover, _ in seen:
+            if not turnover:
+                continue
+            finals = [u for u, held, still in seen if u > t and not held and not still]
+            if finals and min(finals) <= t + window:
+                continue  # moved on from: no System Two needed
+            return t if finals or time.time() > t + window else None
+        return None
+
+    wait_for(first, 90.0, "a turnover left waiting for System Two after the reasoner died")
+    found = first()
+    assert found is not None
+    return found
 
 
 @pytest.mark.timeout(150)
@@ -98,7 +119,11 @@ def test_sigkill_stops_the_base_and_a_restart_resumes_the_trip(stack: FaultStack
             motion = [t for t, c in stack.observed.commands if t >= killed_at and not c.is_stop()]
         latency = (max(motion) - killed_at) if motion else 0.0  # the last motion command
     else:
-        since = _first_turnover_after(stack, killed_at) if service == "reasoner" else killed_at
+        since = (
+            _first_unanswered_turnover_after(stack, killed_at, bound + 3.0)
+            if service == "reasoner"
+            else killed_at
+        )
         wait_for(
             lambda: stack.stopped_at(since) is not None, bound + 3.0, f"base stopped after {service} died"
         )
