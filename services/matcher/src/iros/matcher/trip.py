@@ -686,7 +686,9 @@ class Trip:
         lines = frozenset(k for k in p.signs if k[-1] == way)
         self.memory.dismiss(lines)
         named = [t.text for t in p.shown if sign_keys([t], None) & lines]
-        self._side_missing = grammar.side_missing_note(named or ["-".join(k[:-1]) for k in lines], way, other)
+        self._side_missing = grammar.side_missing_note(
+            named or ["-".join(k[:-1]) for k in sorted(lines)], way, other
+        )
         self._sign_turn, self._plan_ended = None, True  # a reasoner keeping the plan drops it
         if self._plan is p:
             self._plan = None
